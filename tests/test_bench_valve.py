@@ -197,3 +197,147 @@ def test_check_a_configured_gpio_line_that_is_missing_fails(tmp_path):
         CFG.flight, key_switch=dataclasses.replace(CFG.flight.key_switch, gpio_chip=str(tmp_path / "gpiochip7"))))
     [(status, name, detail)] = check.check_gpio(cfg)
     assert (status, name) == ("FAIL", "key") and "gpiochip7" in detail
+
+
+# ------------------------------------------------------------------------------------------
+# Killed while armed: the bench in its own process against the firmware's C core on the
+# wall clock (the default build: the real 7 s warning), the way an operator's SSH session
+# ends or systemd stops a unit.
+
+def _spawn_bench_valve(port: str, seconds: float):
+    import os
+    import subprocess
+    import sys
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "falco_fsw.cli", "bench", "valve", "1", "--thrust", "0.36",
+                             "--for", str(seconds), "--arm", "--port", port],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env)
+    proc.stdin.write("OPEN R1\n")
+    proc.stdin.flush()
+    return proc
+
+
+class _CoreWatch:
+    """Samples the C core's flags and duties every half millisecond, on the emulator's clock."""
+
+    def __init__(self, emu):
+        import threading
+        self.emu = emu
+        self.samples: list[tuple[float, int, tuple[int, ...]]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        import time
+        while not self._stop.is_set():
+            self.samples.append((self.emu.t_s, self.emu.flags, tuple(int(v) for v in self.emu.duties)))
+            time.sleep(0.0005)
+
+    def wait_for(self, pred, timeout_s: float, after_t: float = -1.0):
+        import time
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            for t, flags, duties in reversed(self.samples[-50:]):
+                if t > after_t and pred(flags, duties):
+                    return t
+            time.sleep(0.001)
+        raise AssertionError("core never reached the expected state")
+
+    def arming_span(self, after_t: float) -> float:
+        """Seconds between the first ARMING sample after ``after_t`` and the first ARMED one."""
+        from falco_fsw.drivers.protocol import F_ARMED, F_ARMING
+        t_arming = next(t for t, f, _ in self.samples if t > after_t and f & F_ARMING)
+        t_armed = next(t for t, f, _ in self.samples if t > t_arming and f & F_ARMED)
+        return t_armed - t_arming
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join()
+
+
+def test_bench_valve_killed_by_sigterm_sighup_or_sigkill_never_leaves_an_arming_without_its_warning():
+    """SIGTERM and SIGHUP mid-pulse: valve shut and the MSP430 disarmed within 100 ms.
+    SIGKILL cannot be caught: the MSP430's failsafe shuts the valve and it stays armed;
+    the next session disarms it first, so its buzzer sounds the whole 7 s again."""
+    import signal
+    import time
+    from falco_fsw.drivers.protocol import F_ARMED, F_ARMING
+    from falco_fsw.sim.msp430 import Msp430Emulator
+    emu = Msp430Emulator(baud=CFG.link.baud)
+    assert emu.arm_warning_s == CFG.link.arm_warning_s == 7.0
+    emu.start_realtime()
+    watch = _CoreWatch(emu)
+    is_open = lambda f, d: d[0] > 0                              # noqa: E731
+    disarmed_shut = lambda f, d: not (f & (F_ARMED | F_ARMING)) and not any(d)   # noqa: E731
+    armed_shut = lambda f, d: (f & F_ARMED) and not any(d)      # noqa: E731
+    try:
+        t_last = -1.0
+        for sig in (signal.SIGTERM, signal.SIGKILL, signal.SIGHUP):
+            proc = _spawn_bench_valve(emu.port_name, 30.0)
+            try:
+                t_open = watch.wait_for(is_open, 20.0, after_t=t_last)
+                # every session, the first and those after a kill, armed through the whole warning
+                assert watch.arming_span(t_last) >= 7.0 - 0.002
+                time.sleep(0.2)                                    # mid-pulse
+                t_kill = emu.t_s
+                proc.send_signal(sig)
+                out = proc.communicate(timeout=10)[0]
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
+            assert t_open < t_kill - 0.1
+            if sig == signal.SIGKILL:
+                t_safe = watch.wait_for(armed_shut, 2.0, after_t=t_kill)
+                assert t_safe - t_kill <= 0.1 + 0.02                # the firmware's failsafe, 100 ms
+                assert emu.armed                                    # nobody left to disarm it
+            else:
+                t_safe = watch.wait_for(disarmed_shut, 2.0, after_t=t_kill)
+                assert t_safe - t_kill <= 0.1, (sig, t_safe - t_kill, out)
+                assert proc.returncode == 128 + sig, out
+                assert "Traceback" not in out and f"{signal.Signals(sig).name}: shutting R1" in out
+            t_last = t_safe
+    finally:
+        watch.stop()
+        emu.close()
+
+
+def test_bench_valve_refuses_an_msp430_that_arms_before_its_warning_could_sound(monkeypatch, capsys):
+    """A firmware built with a shorter warning (or another MSP430 answering) arms early:
+    the bench disarms it and opens nothing."""
+    rec = Recorder(monkeypatch)
+    import dataclasses
+    cfg = dataclasses.replace(CFG, link=dataclasses.replace(CFG.link, arm_warning_s=9.0))
+    monkeypatch.setattr(config, "load", lambda path=None: cfg)
+    code = bench_valve.valve(_args("valve", "1", "--thrust", "0.2", "--for", "1", "--arm", "--sim"),
+                             read=lambda p: "OPEN R1", out=io.StringIO())
+    assert code == 1
+    assert "before its 9 s warning" in capsys.readouterr().err
+    assert not _opened(rec.applied())
+    assert not rec.links[0].emulator.armed
+
+
+def test_bench_valve_starts_from_a_disarmed_msp430(monkeypatch):
+    """An MSP430 left armed by an earlier session: DISARM first, then the whole warning."""
+    rec = Recorder(monkeypatch)
+    inner = bench_valve.open_bench
+
+    def left_armed(cfg, **kw):
+        bl = inner(cfg, **kw)
+        bl.link.arm()
+        bl.link.shut()
+        bl.clock.advance(7.5)                                  # armed, as a SIGKILLed session leaves it
+        bl.link.poll()
+        assert bl.emulator.armed
+        return bl
+    monkeypatch.setattr(bench_valve, "open_bench", left_armed)
+    out = io.StringIO()
+    code = bench_valve.valve(_args("valve", "2", "--thrust", "0.2", "--for", "0.5", "--arm", "--sim"),
+                             read=lambda p: "OPEN R2", out=out)
+    assert code == 0, out.getvalue()
+    changes = rec.applied()
+    t_open = _opened(changes)[0][0]
+    assert t_open - 7.5 >= CFG.link.arm_warning_s           # the warning sounded again, whole
+    assert "armed after 7." in out.getvalue()

@@ -118,9 +118,12 @@ def test_stop_signals_ask_to_stop():
         assert st.stop_requested and st.received == signal.SIGTERM and seen == [signal.SIGTERM]
         os.kill(os.getpid(), signal.SIGINT)        # a second signal does not raise KeyboardInterrupt
         assert st.received == signal.SIGTERM and seen == [signal.SIGTERM, signal.SIGINT]
+        os.kill(os.getpid(), signal.SIGHUP)        # an SSH session dropping: a stop, not a death
+        assert seen[-1] == signal.SIGHUP
     finally:
         st.restore()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGHUP) is signal.SIG_DFL
 
 
 # ----------------------------------------------------------------- the unit file

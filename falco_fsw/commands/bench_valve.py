@@ -1,22 +1,31 @@
 """`falco bench valve N --thrust --for --arm` and `falco bench sweep N --arm`.
 
 A valve on the bench is CO₂ at 6 bar pointed at someone's hand: it opens only with
-``--arm`` *and* a typed confirmation naming the valve, and it is shut on every way
-out — the time is up, Ctrl-C, an exception, a dead link — by a ``finally`` that sends
-the shut and the disarm (and behind that, the MSP430 shuts it 100 ms after the last
+``--arm`` *and* a typed confirmation naming the valve, and it is shut and the MSP430
+disarmed on every way out — the time is up, Ctrl-C, SIGTERM, SIGHUP (an SSH session
+dropping), an exception, a link that stops answering — by a ``finally`` that sends the
+shut and the disarm (and behind that, the MSP430 shuts it 100 ms after the last
 command anyway). While a valve is open its command is repeated every 20 ms, so the
 firmware's failsafe never fires during a test, and fires if this process dies.
+
+Every arming starts from an MSP430 that has answered a DISARM (a session killed by
+SIGKILL, or whose port vanished, can leave it armed): the firmware then sounds its
+whole buzzer warning, and an MSP430 that reports itself armed before that warning can
+have run its course is disarmed and the test refused.
 
 With ``--sim`` the MSP430 is the emulator of the firmware's C core behind a pty, on a
 simulated clock (a test takes milliseconds, the MSP430's 7 s warning included), and
 the report says what the core really applied.
 
 Output and exit codes as the other bench commands (cli.py): 0 done, 1 refused or
-failed, 2 bad usage, 130 interrupted.
+failed, 2 bad usage, 130 interrupted by Ctrl-C, 128 + N stopped by signal N (143
+SIGTERM, 129 SIGHUP).
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
 import sys
 import threading
 import time
@@ -28,12 +37,66 @@ import numpy as np
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 FEED_PERIOD_S = 0.02          # re-send the command at the loop's rate: the failsafe stays fed
 MAX_OPEN_S = 60.0             # a bench test, not a flight: refuse longer
+DISARM_CONFIRM_S = 0.5        # the MSP430 answers a frame within a few ms; 0.5 s is a dead link
+LINK_SILENT_S = 0.3           # no frame for this long while armed: the link is lost (telemetry is 10 Hz)
+WARNING_SLACK_S = 0.05        # armed this much before the warning's end is a warning cut short
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 __all__ = ["valve", "sweep", "BenchLink", "open_bench"]
 
 
 def _err(cmd: str, text: str) -> None:
-    print(f"falco bench {cmd}: {text}", file=sys.stderr)
+    _say(f"falco bench {cmd}: {text}", sys.stderr)
+
+
+def _say(text: str, out, flush: bool = False) -> None:
+    """Print that cannot fail: after SIGHUP the terminal is gone (EIO, EPIPE), and a
+    failed message must not stand between an armed MSP430 and its disarm."""
+    try:
+        print(text, file=out, flush=flush)
+    except (OSError, ValueError):
+        pass
+
+
+class Stopped(BaseException):
+    """SIGTERM or SIGHUP during an armed session: unwinds, like Ctrl-C, into the safe end.
+    A BaseException so that no ``except Exception`` on the way swallows it."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class LinkLost(Exception):
+    pass
+
+
+class _SessionSignals:
+    """SIGTERM and SIGHUP during an armed session: while it runs they raise ``Stopped``
+    (so the ``finally`` shuts and disarms); once it is ending they are only recorded, so a
+    second one (systemd's SIGTERM then SIGKILL timeout, a dropping SSH session's SIGHUP
+    after SIGTERM) cannot cut the disarm short. Only the main thread may set handlers:
+    elsewhere (a caller's worker thread) the session runs without them."""
+
+    def __init__(self) -> None:
+        self.ending = False
+        self.held: list[int] = []
+        self._old: dict = {}
+
+    def _handle(self, signum, frame) -> None:
+        if self.ending:
+            self.held.append(signum)
+        else:
+            raise Stopped(signum)
+
+    def __enter__(self) -> "_SessionSignals":
+        if threading.current_thread() is threading.main_thread():
+            self._old = {sig: signal.signal(sig, self._handle) for sig in STOP_SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, h in self._old.items():
+            signal.signal(sig, h)
 
 
 class BenchLink:
@@ -45,6 +108,7 @@ class BenchLink:
         self.clock, self.emulator = clock, emulator
         self._close = close
         self._lock = threading.Lock()
+        self.watch_link = False           # while armed: a silent link ends the session
 
     def now(self) -> float:
         return self.clock.now() if self.clock is not None else time.monotonic()
@@ -59,6 +123,17 @@ class BenchLink:
             time.sleep(dt)
         with self._lock:
             self.link.poll()
+        if self.watch_link and not self.link.link_up(LINK_SILENT_S):
+            raise LinkLost(f"no frame from the MSP430 for {LINK_SILENT_S:g} s"
+                           + (f" ({self.link.link_error})" if self.link.link_error else ""))
+
+    def pump(self) -> None:
+        """Let 1 ms pass on the simulated clock (None on the wall clock: see ``pump_fn``)."""
+        self.clock.advance(0.001)
+
+    @property
+    def pump_fn(self) -> Optional[Callable[[], None]]:
+        return self.pump if self.clock is not None else None
 
     def send(self, duties) -> None:
         with self._lock:
@@ -97,19 +172,37 @@ def open_bench(cfg, *, sim: bool, port: Optional[str] = None) -> BenchLink:
     return BenchLink(link, f"{url} at {cfg.link.baud} baud", close=link.close)
 
 
-def _arm(bl: BenchLink, cfg, out) -> bool:
-    """ARM with the key, then wait through the MSP430's buzzer warning for its confirmation."""
+def _arm(bl: BenchLink, cfg, out, cmd: str) -> bool:
+    """From a confirmed disarmed MSP430: ARM with the key, then wait through its whole
+    buzzer warning for its confirmation."""
+    with bl._lock:
+        st = bl.link.disarm_wait(DISARM_CONFIRM_S, pump=bl.pump_fn)
+    if st is None:
+        _err(cmd, f"the MSP430 did not answer DISARM within {DISARM_CONFIRM_S:g} s (link, port or baud "
+                  "wrong?): not arming")
+        return False
+    if bl.link.armed or bl.link.arming:
+        _err(cmd, "the MSP430 still reports itself armed after DISARM: not arming")
+        return False
+    warning = cfg.link.arm_warning_s
     bl.link.arm()
-    budget = cfg.link.arm_warning_s + 2.0
+    budget = warning + 2.0
     t0 = bl.now()
-    print(f"arming: the MSP430 sounds its buzzer for {cfg.link.arm_warning_s:g} s — stand clear", file=out,
-          flush=True)
+    _say(f"arming: the MSP430 sounds its buzzer for {warning:g} s — stand clear", out, flush=True)
     while bl.now() - t0 < budget:
         bl.shut()                  # keep the link alive; duties zero until armed
         bl.wait(FEED_PERIOD_S)
         if bl.link.armed:
-            print(f"armed after {bl.now() - t0:.1f} s", file=out, flush=True)
+            took = bl.now() - t0
+            if took < warning - WARNING_SLACK_S:
+                _err(cmd, f"the MSP430 armed after {took:.1f} s, before its {warning:g} s warning could have "
+                          "sounded (firmware built with another warning, or not the MSP430 that answered "
+                          "DISARM): refusing")
+                return False
+            _say(f"armed after {took:.1f} s", out, flush=True)
+            bl.watch_link = True
             return True
+    _err(cmd, "the MSP430 did not arm (key or link wrong?): no valve opened")
     return False
 
 
@@ -121,19 +214,27 @@ def _confirm(word: str, prompt: str, read: Callable[[str], str]) -> bool:
     return answer.strip() == word
 
 
-def _safe_end(bl: BenchLink, out) -> bool:
+def _safe_end(bl: BenchLink, out) -> Optional[int]:
     """Shut and disarm; every step tried even if one fails, or a second Ctrl-C lands in it
-    (an operator presses it twice). True when interrupted."""
-    interrupted = False
-    for step in (bl.shut, bl.link.disarm, lambda: bl.wait(0.05)):     # the wait lets the frames go out
+    (an operator presses it twice). Returns EXIT_INTERRUPTED when one did, else None.
+    Runs with SIGTERM/SIGHUP held (``_SessionSignals.ending``)."""
+    bl.watch_link = False
+    code: Optional[int] = None
+
+    def disarm() -> None:
+        with bl._lock:
+            if bl.link.disarm_wait(DISARM_CONFIRM_S, pump=bl.pump_fn) is None:
+                _say("warning: the MSP430 did not confirm DISARM (the next arming disarms it first; its "
+                     "failsafe shuts the valves 100 ms after the last command)", out)
+    for step in (bl.shut, disarm):
         try:
             step()
         except KeyboardInterrupt:
-            interrupted = True
+            code = EXIT_INTERRUPTED
         except Exception as exc:
-            print(f"warning: {getattr(step, '__name__', step)} failed: {exc!r} (the MSP430 failsafe shuts "
-                  "the valves 100 ms after the last command)", file=out)
-    return interrupted
+            _say(f"warning: {getattr(step, '__name__', step)} failed: {exc!r} (the MSP430 failsafe shuts "
+                 "the valves 100 ms after the last command)", out)
+    return code
 
 
 def _hold_open(bl: BenchLink, duties: np.ndarray, seconds: Optional[float],
@@ -181,30 +282,43 @@ def _validate(cfg, args, cmd: str) -> Optional[int]:
 def _armed_session(cfg, args, cmd: str, i: int, out, body: Callable[[BenchLink], None]) -> int:
     """Open the link, arm the MSP430, run ``body``; whatever happens, shut and disarm."""
     name = cfg.rcs.nozzles[i].name
-    try:
-        bl = open_bench(cfg, sim=getattr(args, "sim", False), port=getattr(args, "port", None))
-    except Exception as exc:
-        _err(cmd, f"cannot open the link: {exc}")
-        return EXIT_FAILED
-    print(f"link: {bl.label}", file=out)
-    code = EXIT_OK
-    try:
-        if not _arm(bl, cfg, out):
-            _err(cmd, "the MSP430 did not arm (key or link wrong?): no valve opened")
-            code = EXIT_FAILED
-        else:
-            body(bl)
-    except (KeyboardInterrupt, EOFError):
-        print(f"interrupted: shutting {name}", file=out)
-        code = EXIT_INTERRUPTED
-    except Exception as exc:
-        _err(cmd, f"{exc!r}: shutting {name}")
-        code = EXIT_FAILED
-    finally:
-        if _safe_end(bl, out):
+    with _SessionSignals() as signals:
+        try:
+            bl = open_bench(cfg, sim=getattr(args, "sim", False), port=getattr(args, "port", None))
+        except Stopped as stop:
+            return 128 + stop.signum
+        except Exception as exc:
+            _err(cmd, f"cannot open the link: {exc}")
+            return EXIT_FAILED
+        code = EXIT_OK
+        try:
+            _say(f"link: {bl.label}", out)
+            if not _arm(bl, cfg, out, cmd):
+                code = EXIT_FAILED
+            else:
+                body(bl)
+        except (KeyboardInterrupt, EOFError):
+            _say(f"interrupted: shutting {name}", out)
             code = EXIT_INTERRUPTED
-        bl.close()
-        _report_applied(bl, i, out)
+        except Stopped as stop:
+            _say(f"{stop}: shutting {name}", out)
+            code = 128 + stop.signum
+        except LinkLost as exc:
+            _err(cmd, f"{exc}: shutting {name} (the MSP430's failsafe shuts it 100 ms after the last command)")
+            code = EXIT_FAILED
+        except Exception as exc:
+            _err(cmd, f"{exc!r}: shutting {name}")
+            code = EXIT_FAILED
+        finally:
+            signals.ending = True
+            interrupted = _safe_end(bl, out)
+            if interrupted is not None:
+                code = interrupted
+            bl.close()
+            with contextlib.suppress(OSError, ValueError):
+                _report_applied(bl, i, out)
+            if signals.held and code == EXIT_OK:
+                code = 128 + signals.held[0]
     return code
 
 
@@ -264,7 +378,15 @@ def sweep(args, *, read: Callable[[str], str] = input, out=None) -> int:
             duties = np.zeros(len(cfg.rcs.nozzles), dtype=np.int32)
             duties[i] = pwm
             stop = threading.Event()
-            feeder = threading.Thread(target=_hold_open, args=(bl, duties, None, stop), daemon=True)
+            lost: list[LinkLost] = []
+
+            def feed() -> None:
+                try:
+                    _hold_open(bl, duties, None, stop)
+                except LinkLost as exc:     # the MSP430's failsafe has shut the valve by now
+                    lost.append(exc)
+                    _say(f"link lost ({exc}): the valve is shut; press Enter", out, flush=True)
+            feeder = threading.Thread(target=feed, daemon=True)
             feeder.start()
             try:
                 text = read(f"{name} open at PWM {pwm}: thrust on the scale in N (blank to stop): ")
@@ -272,6 +394,8 @@ def sweep(args, *, read: Callable[[str], str] = input, out=None) -> int:
                 stop.set()
                 feeder.join()
                 bl.shut()
+            if lost:
+                raise lost[0]
             if not text.strip():
                 return
             try:

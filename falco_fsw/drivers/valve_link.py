@@ -182,14 +182,34 @@ class ValveLink:
         return tuple(out)
 
     # ------------------------------------------------------------ arm, ping
-    def arm(self, key: Optional[int] = None) -> None:
+    def arm(self, key: Optional[int] = None) -> int:
+        """Send ARM with the key; returns the frame's sequence number."""
         key = self.arm_key if key is None else key
         if key is None:
             raise ValueError("arm needs the MSP430's arm key (link.arm_key in the configuration)")
-        self._send(P.T_ARM, P.key_payload(int(key)))
+        return self._send(P.T_ARM, P.key_payload(int(key)))
 
-    def disarm(self) -> None:
-        self._send(P.T_DISARM, b"")
+    def disarm(self) -> int:
+        """Send DISARM; returns the frame's sequence number."""
+        return self._send(P.T_DISARM, b"")
+
+    def disarm_wait(self, timeout_s: float = 0.5, pump: Optional[Callable[[], None]] = None,
+                    sleep: Callable[[float], None] = time.sleep) -> Optional[P.Status]:
+        """DISARM and wait for the STATUS that answers it (bench use, not the flight loop):
+        the MSP430's own word that it is disarmed, or None when nothing answered in time.
+        An arming that starts from this answer gets the firmware's whole buzzer warning."""
+        seq = self.disarm()
+        t_end = self.clock() + timeout_s
+        while True:
+            if pump is not None:
+                pump()
+            for msg in self.poll():
+                if isinstance(msg, P.Status) and msg.ack_seq == seq:
+                    return msg
+            if self.clock() >= t_end:
+                return None
+            if pump is None:
+                sleep(0.0002)
 
     def ping(self) -> int:
         """Send a PING; returns its token. The PONG's round trip lands in stats.ping_rtt_s."""
@@ -228,6 +248,11 @@ class ValveLink:
         return bool(self._flags & P.F_ARMED)
 
     @property
+    def arming(self) -> bool:
+        """The MSP430 is sounding its warning before it arms (latest STATUS or TELEMETRY)."""
+        return bool(self._flags & P.F_ARMING)
+
+    @property
     def failsafe(self) -> bool:
         return bool(self._flags & P.F_FAILSAFE)
 
@@ -245,7 +270,7 @@ class ValveLink:
             pass
 
     # ------------------------------------------------------------ bytes
-    def _send(self, msg_type: int, payload: bytes, supersede: bool = False) -> None:
+    def _send(self, msg_type: int, payload: bytes, supersede: bool = False) -> int:
         if supersede:
             if self._inflight and not self._inflight_started and self._inflight_type == msg_type:
                 self._inflight = b""              # not a byte of it on the wire yet
@@ -259,6 +284,7 @@ class ValveLink:
         self._queue.append((msg_type, P.encode(seq, msg_type, payload)))
         self._sent_t[seq] = None
         self._flush()
+        return seq
 
     def _flush(self) -> None:
         try:

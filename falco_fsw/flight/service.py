@@ -147,7 +147,8 @@ class GcGuard:
 
 
 class StopSignals:
-    """SIGTERM and SIGINT ask the loop to stop; the shutdown (valves shut, log flushed,
+    """SIGTERM, SIGINT and SIGHUP (the terminal of a `falco fly` started over SSH going
+    away) ask the loop to stop; the shutdown (valves shut, MSP430 disarmed, log flushed,
     exit 0) runs in the main thread after the current cycle, never inside the handler."""
 
     def __init__(self, on_stop: Optional[Callable[[int], None]] = None):
@@ -157,7 +158,7 @@ class StopSignals:
         self._old = {}
 
     def install(self) -> "StopSignals":
-        for sig in (signal.SIGTERM, signal.SIGINT):
+        for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
             self._old[sig] = signal.signal(sig, self._handle)
         return self
 
