@@ -148,7 +148,6 @@ imu:
     max_accel_g: 16.0
     frozen_after_samples: 10      # byte-identical reads in a row
   alignment_samples: 50           # raw chip on the pad: 1 s at 50 Hz for gyro bias and tilt
-  liftoff_accel_g: 2.0            # above this (or at the umbilical) the rocket has lifted off
   angles_after_liftoff: true      # fusing chip: false = its rates only after liftoff (docs/imu.md)
   bno055:
     address: 0x28

@@ -26,6 +26,15 @@ import yaml
 __all__ = ["ConfigError", "Config", "load", "load_text", "default_path"]
 
 
+# Keys that once existed, and where their job went: a file that still has one gets this
+# instead of a bare "no such key".
+RETIRED_KEYS = {
+    "imu.liftoff_accel_g": "retired: liftoff is the flight state machine's alone (flight.liftoff_source, "
+                           "flight.liftoff_accel_mps2, flight.liftoff_samples); the IMU's pad alignment "
+                           "freezes on its BOOST transition. Delete the key.",
+}
+
+
 class ConfigError(ValueError):
     """A configuration value is missing, unknown, of the wrong type or out of range."""
 
@@ -244,9 +253,6 @@ class Imu:
     plausibility: ImuPlausibility = spec(default=ImuPlausibility())
     alignment_samples: int = spec(ge=2, le=100000, default=50, unit="-",
                                   doc="raw chip: samples at rest behind the pad alignment (gyro bias, tilt)")
-    liftoff_accel_g: float = spec(gt=1, le=50, default=2.0, unit="g",
-                                  doc="specific force that means liftoff: ends a raw chip's pad alignment (the "
-                                      "accelerometer is no vertical reference after it)")
     angles_after_liftoff: bool = spec(default=True,
                                       doc="fusing chip: keep using its angles after liftoff (false: rates only, "
                                           "as a raw chip, should its fusion be pulled by the boost's 8 g)")
@@ -471,7 +477,9 @@ def _build(tp, value, path: str, source: str):
         known = {f.name: f for f in dataclasses.fields(tp)}
         for key in value:
             if key not in known:
+                retired = RETIRED_KEYS.get(_join(path, key))
                 raise ConfigError(_join(path, key), value[key],
+                                  f"no such key: {retired}" if retired else
                                   f"no such key (known here: {', '.join(known)})", source)
         kwargs = {}
         for fname, f in known.items():

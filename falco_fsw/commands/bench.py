@@ -14,58 +14,6 @@ EXIT_OK, EXIT_FAILED = 0, 1
 
 # ------------------------------------------------------------------------- imu
 EULER_GRAVITY_MISMATCH_RAD = math.radians(3.0)   # chip angles vs accelerometer tilt, at rest
-def _imu_sim_source(cfg, seed: int = 1):
-    """A rocket standing on the pad, slightly tilted, through the eq. (53) noise model."""
-    import numpy as np
-    from falco_fsw.drivers.imu import paper_rotation
-    from falco_fsw.sim.imu_noise import ImuNoiseModel, ImuTruth
-    noise = ImuNoiseModel.from_config(cfg, seed)
-    q = np.array([0.0, math.radians(2.0), math.radians(-1.0)])
-    f = paper_rotation(q) @ np.array([cfg.environment.gravity_mps2, 0.0, 0.0])
-    t0 = time.monotonic()
-
-    def source():
-        return noise.corrupt(ImuTruth(time.monotonic() - t0, q.copy(), np.zeros(3), f.copy()))
-    return source
-
-
-def open_imu(cfg, sim: bool, *, sim_chip_id=None, sim_absent: bool = False):
-    """(port, driver, description) of the configured IMU, started. Raises
-    ImuDriverError (ChipIdError) with a message naming bus, address and IDs."""
-    from falco_fsw.drivers.imu import ImuDriverError, make_i2c_driver
-    from falco_fsw.flight.imu_port import DriverImuPort
-    imu = cfg.imu
-    if imu.model == "ideal":
-        raise ImuDriverError("imu.model is 'ideal' (no hardware): choose bno055, mpu6050 or razor")
-    if imu.model == "razor":
-        if sim:
-            raise ImuDriverError("no simulated Razor AHRS: use imu.model bno055 or mpu6050 with --sim")
-        import serial
-        from falco_fsw.drivers.razor import RazorAHRS
-        try:
-            ser = serial.serial_for_url(imu.razor.port, imu.razor.baudrate, timeout=0.05)
-        except serial.SerialException as exc:
-            raise ImuDriverError(f"Razor AHRS: cannot open {imu.razor.port}: {exc}") from None
-        drv = RazorAHRS.from_config(ser, imu)
-        drv.begin()
-        return DriverImuPort(drv, imu), drv
-    if sim:
-        from falco_fsw.sim.imu_rig import build_sim_imu
-        rig = build_sim_imu(imu, _imu_sim_source(cfg), time.monotonic, time.sleep,
-                            chip_id=sim_chip_id, absent=sim_absent)
-        return rig.port, rig.driver
-    try:
-        from smbus2 import SMBus
-        bus = SMBus(imu.bus)
-    except (OSError, FileNotFoundError) as exc:
-        raise ImuDriverError(
-            f"cannot open I2C bus {imu.bus} (/dev/i2c-{imu.bus}): {exc.strerror or exc}; on a "
-            f"Raspberry Pi enable it with dtparam=i2c_arm=on in /boot/config.txt") from None
-    drv = make_i2c_driver(imu, bus)
-    drv.begin()
-    return DriverImuPort(drv, imu), drv
-
-
 def _imu_line(t: float, s, drv, port) -> str:
     from falco_fsw.messages import IMU_DEGRADED, IMU_REJECTED, IMU_STALE, IMU_UNCALIBRATED
     d = 180.0 / math.pi
@@ -97,6 +45,7 @@ def _imu_line(t: float, s, drv, port) -> str:
 def imu(args) -> int:
     """Stream attitude, rates, calibration and health at 10 Hz until Ctrl-C or --seconds."""
     from falco_fsw import config
+    from falco_fsw.app.imu import open_imu
     from falco_fsw.drivers.imu import ImuDriverError
     cfg = config.load(getattr(args, "config", None))
     out = getattr(args, "out", None) or sys.stdout
@@ -135,7 +84,8 @@ def imu(args) -> int:
 def link(args) -> int:
     """`falco bench link [--port URL | --sim] [--count N]`."""
     from falco_fsw import config
-    from falco_fsw.drivers.link_bench import config_mismatches, format_report, measure, open_bench_link
+    from falco_fsw.app.link import open_bench_link
+    from falco_fsw.drivers.link_bench import config_mismatches, format_report, measure
     cfg = config.load(args.config)
     if args.count < 1:
         print(f"falco bench link: --count {args.count}: expected at least 1 ping", file=sys.stderr)

@@ -152,23 +152,13 @@ class BenchLink:
 
 
 def open_bench(cfg, *, sim: bool, port: Optional[str] = None) -> BenchLink:
-    from falco_fsw.drivers.valve_link import ValveLink, open_port
+    from falco_fsw.app.link import emulated_link, open_link
     if sim:
-        from falco_fsw.sim.clock import SimClock
-        from falco_fsw.sim.msp430 import Msp430Emulator
-        clock = SimClock()
-        emu = Msp430Emulator(baud=cfg.link.baud, record=True)
-        clock.add(emu)
-        link = ValveLink(open_port(emu.port_name, cfg.link.baud), arm_key=cfg.link.arm_key, clock=clock.now)
-        emu.expect_rx = lambda: link.stats.bytes_sent
-
-        def close():
-            link.close()
-            emu.close()
-        return BenchLink(link, f"MSP430 emulator on {emu.port_name} (simulated time)", clock=clock,
-                         emulator=emu, close=close)
+        em = emulated_link(cfg.link, record=True)
+        return BenchLink(em.link, f"MSP430 emulator on {em.emulator.port_name} (simulated time)", clock=em.clock,
+                         emulator=em.emulator, close=em.close)
     url = port or cfg.link.port
-    link = ValveLink(open_port(url, cfg.link.baud), arm_key=cfg.link.arm_key)
+    link = open_link(cfg.link, url)
     return BenchLink(link, f"{url} at {cfg.link.baud} baud", close=link.close)
 
 

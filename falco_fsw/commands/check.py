@@ -34,7 +34,7 @@ def check_config(cfg, source: str):
 
 
 def check_imu(cfg, sim: bool, samples: int = 10):
-    from falco_fsw.commands.bench import open_imu
+    from falco_fsw.app.imu import open_imu
     from falco_fsw.drivers.imu import ImuDriverError
     try:
         port, drv = open_imu(cfg, sim)
@@ -78,7 +78,8 @@ def check_gpio(cfg):
 
 
 def check_link(cfg, sim: bool):
-    from falco_fsw.drivers.link_bench import config_mismatches, measure, open_bench_link
+    from falco_fsw.app.link import open_bench_link
+    from falco_fsw.drivers.link_bench import config_mismatches, measure
     try:
         lk, pump, close, label = open_bench_link(cfg.link, sim=sim)
     except Exception as exc:           # SerialException, OSError, a failed firmware build

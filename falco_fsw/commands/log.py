@@ -195,7 +195,7 @@ def plot(args) -> int:
     except ImportError as exc:                       # matplotlib is the [plot] extra
         print(f"falco log: plotting needs matplotlib ({exc}); pip install 'falco-fsw[plot]'", file=sys.stderr)
         return EXIT_FAILED
-    from falco_fsw.flight.runlog import run_from_log
+    from falco_fsw.app.runlog import run_from_log
     out = output_dir(args.out, "falco log")
     if out is None:
         return EXIT_FAILED

@@ -9,8 +9,10 @@ ImuSample the Razor driver would have produced then:
 - body rates ω = W_η(q) q̇, eq. (20), from the recorded derivatives (columns 7, 6, 5)
   of those same angles (the Razor's binary output has no gyro);
 - specific force = − the recorded accelerometer (it reads −9.6 m/s² on x, nose up).
-They go through flight/cycle.ControlCycle with the RCS enabled (the 2015 ground test
-ran its loop throughout), valves recorded, not driven. The report compares our
+They go through the control cycle of the flight (app/cycle.build_cycle) at their
+recorded times, the valve port open throughout (the 2015 ground test ran its loop
+throughout), duties recorded, not driven. The mission is not flown: a ground test on a
+bench has no liftoff, so its state machine would keep the valves shut all along. The report compares our
 estimate with the recorded angles and with the 2015 filter (columns 8..10).
 """
 from __future__ import annotations
@@ -97,8 +99,16 @@ class ReplayImuPort:
         w = omega_from_qdot(q, lg.qdot_rec[k])                  # eq. (20)-(21)
         return ImuSample(t_s, w, -lg.accel_rec[k], q, 0)
 
+    def liftoff(self, t_s: float) -> None:
+        """A recording has no pad references to freeze."""
+
 
 class RecordingValves:
+    """The ground test's valve port: always open (the 2015 loop commanded throughout),
+    duties recorded, not driven."""
+
+    open = True
+
     def __init__(self, n: int):
         self.last = np.zeros(n, dtype=np.int32)
         self.commands = 0
@@ -128,18 +138,9 @@ class ReplayResult:
 
 
 def run_replay(cfg, log: FlyARocketLog) -> ReplayResult:
-    from falco_fsw.flight.cycle import ControlCycle
-    from falco_fsw.gnc.allocation import ThrustAllocator
-    from falco_fsw.gnc.control import AttitudeController
-    from falco_fsw.gnc.estimator import AttitudeEKF
-    from falco_fsw.gnc.valve_curve import ValveCurve
+    from falco_fsw.app.cycle import build_cycle
     n = len(cfg.rcs.nozzles)
-    port = ReplayImuPort(log)
-    cycle = ControlCycle(cfg, port, RecordingValves(n), estimator=AttitudeEKF.from_config(cfg),
-                         controller=AttitudeController.from_config(cfg),
-                         allocator=ThrustAllocator.from_config(cfg, r_max=cfg.rcs.max_thrust_n),
-                         valve_curve=ValveCurve.from_config(cfg.rcs.valve_curve))
-    cycle.rcs_enabled = True
+    cycle = build_cycle(cfg, ReplayImuPort(log), RecordingValves(n))
     N = len(log.t_s)
     q = np.empty((N, 3)); w = np.empty((N, 3)); tau = np.empty((N, 3))
     thr = np.empty((N, n)); duty = np.empty((N, n), dtype=np.int32)
@@ -203,7 +204,7 @@ def as_flight_run(res: ReplayResult, cfg):
     """The replay as a sim FlightRun, the record standing where `falco sim` has the
     truth, so that sim/plots.py draws the same figures for both."""
     from falco_fsw.gnc.valve_curve import ValveCurve
-    from falco_fsw.sim.scenarios import FlightRun
+    from falco_fsw.sim.flightrun import FlightRun
     lg = res.log
     rec = lg.q_rec.copy()
     rec[:, 0] = wrap(rec[:, 0])
@@ -276,7 +277,7 @@ def plot(res: ReplayResult, out_dir: Path, cfg) -> list[Path]:
 def write_telemetry(path, res: ReplayResult) -> None:
     """Per cycle, the `falco sim` telemetry columns that a recording has (angles and
     rates are the record's, deviation from them), then the loop's estimate and demand."""
-    from falco_fsw.sim.scenarios import COLUMNS
+    from falco_fsw.sim.flightrun import COLUMNS
     lg = res.log
     n = res.thrust.shape[1]
     d = 180.0 / math.pi

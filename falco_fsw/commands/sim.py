@@ -1,16 +1,16 @@
 """`falco sim [--scenario paper-flight|paper-fig16] [--config PATH] [--seed N] [--no-rcs] [--out DIR]`.
 
-Flies the scenario (with and without RCS, same seed, unless --no-rcs), prints the
-figures next to the paper's, and writes DIR/report.json, DIR/telemetry.csv (the RCS
-flight), DIR/telemetry_no_rcs.csv (the uncontrolled one), the PNG plots, and each
-flight as a flight log (DIR/flight_rcs.flog, DIR/flight_no_rcs.flog) in the format
-`falco fly` writes, so `falco log info|export|plot` reads a simulation like a flight.
+Flies the scenario (with and without RCS, same seed, unless --no-rcs) through the
+flight mission (app/scenarios.py), prints the figures next to the paper's, and writes
+DIR/report.json, DIR/telemetry.csv (the RCS flight), DIR/telemetry_no_rcs.csv (the
+uncontrolled one), the PNG plots, and each paper-flight as the flight log the mission
+wrote (DIR/flight_rcs.flog, DIR/flight_no_rcs.flog), so `falco log info|export|plot`
+reads a simulation like a flight.
 """
 from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
 from falco_fsw import config
 from falco_fsw.commands import output_dir
@@ -20,25 +20,26 @@ EXIT_OK, EXIT_FAILED = 0, 1
 
 def main(args) -> int:
     cfg = config.load(args.config)
+    from falco_fsw.app.scenarios import run_scenario
     from falco_fsw.sim.report import TELEMETRY_FILES, build_report, summary_table, write_report, write_telemetry
-    from falco_fsw.sim.scenarios import run_scenario
 
     out = output_dir(args.out, "falco sim")
     if out is None:
         return EXIT_FAILED
+    logged = args.scenario == "paper-flight"
+    for label in ("rcs", "no_rcs"):
+        (out / f"flight_{label}.flog").unlink(missing_ok=True)   # never appended to: a rerun replaces it
     t0 = time.perf_counter()
-    runs = run_scenario(cfg, args.scenario, seed=args.seed, no_rcs_only=args.no_rcs)
+    runs = run_scenario(cfg, args.scenario, seed=args.seed, no_rcs_only=args.no_rcs,
+                        log_dir=str(out) if logged else None)
     wall = time.perf_counter() - t0
     report = build_report(args.scenario, args.seed, runs, config_path=args.config, wall_time_s=wall)
     write_report(out / "report.json", report)
-    from falco_fsw.flight.runlog import write_run_log
     logs = []
     for label, run in runs.items():
         write_telemetry(out / TELEMETRY_FILES[label], run)
-        log_path = out / f"flight_{label}.flog"
-        log_path.unlink(missing_ok=True)          # a flight log is never appended to: a rerun replaces it
-        logs.append(Path(write_run_log(log_path, cfg, run,
-                                       meta={"config_path": args.config})).name)
+        if logged and (out / f"flight_{label}.flog").exists():
+            logs.append(f"flight_{label}.flog")
     try:
         from falco_fsw.sim.plots import write_plots
     except ImportError as exc:                       # matplotlib is the [plot] extra

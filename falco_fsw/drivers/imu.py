@@ -16,6 +16,7 @@ Hot-path functions use plain float math and 3x3 numpy products only.
 """
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass
 from typing import Optional, Sequence
@@ -222,14 +223,53 @@ class Plausibility:
         return ok
 
 
-class I2cImuDriver:
+class ImuDriver(abc.ABC):
+    """The contract every IMU driver keeps with flight/imu_port.DriverImuPort. A driver
+    is handed its bus or port (it never opens a device itself) and gives one burst per
+    cycle as bytes, decoded apart so that the port can check the raw block first."""
+
+    CHIP = "?"
+    fuses_attitude: bool = False       # the chip gives its own attitude (on-chip fusion)
+
+    @abc.abstractmethod
+    def begin(self) -> None:
+        """Check the chip's identity and configure it (datasheet start-up sequence)."""
+
+    @abc.abstractmethod
+    def read_raw(self) -> bytes:
+        """One burst of the measurement registers; raises OSError on a bus error."""
+
+    @abc.abstractmethod
+    def decode(self, raw: bytes, t_s: float) -> ImuSample:
+        """The burst in SI units, body axes (the mounting applied)."""
+
+    @abc.abstractmethod
+    def describe(self) -> str:
+        """The chip, its settings and where it is, for logs and the bench."""
+
+    def raw_fault(self, raw: bytes) -> str:
+        """A chip-specific reason to refuse the block (saturation, impossible register
+        values), or "" — the base knows none."""
+        return ""
+
+    def resume(self) -> None:
+        """Configure the chip again after it stopped answering (it may have been reset);
+        the base starts it as at power-up."""
+        self.begin()
+
+    def read_calibration(self) -> Optional[tuple[int, ...]]:
+        """The chip's calibration status, where it has one (None: it has none)."""
+        return None
+
+    def read(self, t_s: float) -> ImuSample:
+        return self.decode(self.read_raw(), t_s)
+
+
+class I2cImuDriver(ImuDriver):
     """What the I2C drivers share: the bus they are handed (never opened here), the
     7-bit address, the mounting rotation, how to wait (time.sleep; the SimClock in
     the SIL) and the bus number for messages. Subclasses give ``begin()``,
     ``read_raw() -> bytes`` (one burst) and ``decode(raw, t_s) -> ImuSample``."""
-
-    CHIP = "?"
-    fuses_attitude = False
 
     def __init__(self, bus, address: int, mounting: Optional[Mounting], sleep, bus_id):
         import time as _time
@@ -242,22 +282,5 @@ class I2cImuDriver:
     def _write(self, register: int, value: int) -> None:
         self.bus.write_byte_data(self.address, register, value)
 
-    def read(self, t_s: float) -> ImuSample:
-        return self.decode(self.read_raw(), t_s)
-
     def where(self) -> str:
         return f"{self.CHIP} on I2C bus {self.bus_id} at {self.address:#04x}"
-
-
-def make_i2c_driver(imu_cfg, bus, sleep=None):
-    """The driver ``imu_cfg.model`` names (bno055 | mpu6050), on an open bus. Not
-    started: call ``begin()``."""
-    import time as _time
-    sleep = sleep or _time.sleep
-    if imu_cfg.model == "bno055":
-        from falco_fsw.drivers.bno055 import BNO055
-        return BNO055.from_config(bus, imu_cfg, sleep=sleep)
-    if imu_cfg.model == "mpu6050":
-        from falco_fsw.drivers.mpu6050 import MPU6050
-        return MPU6050.from_config(bus, imu_cfg, sleep=sleep)
-    raise ValueError(f"imu.model {imu_cfg.model!r} is not an I2C chip (bno055 or mpu6050)")

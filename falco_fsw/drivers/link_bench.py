@@ -5,30 +5,7 @@ import statistics
 import time
 from typing import Callable, Optional
 
-__all__ = ["measure", "config_mismatches", "format_report", "open_bench_link"]
-
-
-def open_bench_link(cfg_link, *, port: Optional[str] = None, sim: bool = False):
-    """(link, pump, close, label). ``sim``: the emulator in lock step with a simulated
-    clock, whose time the pump advances by 1 ms (round trips are then in simulated
-    wire time: the UART's byte times and the firmware's 1 ms tick)."""
-    from falco_fsw.drivers.valve_link import ValveLink, open_port
-    if sim:
-        from falco_fsw.sim.clock import SimClock
-        from falco_fsw.sim.msp430 import Msp430Emulator
-        clock = SimClock()
-        emu = Msp430Emulator(baud=cfg_link.baud)
-        clock.add(emu)
-        link = ValveLink(open_port(emu.port_name, cfg_link.baud), arm_key=cfg_link.arm_key, clock=clock.now)
-        emu.expect_rx = lambda: link.stats.bytes_sent
-
-        def close():
-            link.close()
-            emu.close()
-        return link, (lambda: clock.advance(0.001)), close, f"MSP430 emulator on {emu.port_name} (simulated time)"
-    url = port or cfg_link.port
-    link = ValveLink.from_config(cfg_link, url)
-    return link, None, link.close, f"{url} at {cfg_link.baud} baud"
+__all__ = ["measure", "config_mismatches", "format_report"]
 
 
 def measure(link, count: int = 50, timeout_s: float = 0.2, pump: Optional[Callable[[], None]] = None,

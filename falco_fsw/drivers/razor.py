@@ -21,7 +21,7 @@ from typing import Optional
 
 import numpy as np
 
-from falco_fsw.drivers.imu import ImuDriverError, Mounting
+from falco_fsw.drivers.imu import ImuDriver, ImuDriverError, Mounting
 from falco_fsw.gnc.model import wrap_angle
 from falco_fsw.gnc.model import omega_from_qdot
 from falco_fsw.messages import ImuSample
@@ -50,7 +50,7 @@ J_TO_NED = np.array([[0.0, 1.0, 0.0],
 _J_TO_NED_L = J_TO_NED.tolist()
 
 
-class RazorAHRS:
+class RazorAHRS(ImuDriver):
     """``RazorAHRS(port, mounting=None)`` on an open pyserial port (serial_for_url)."""
 
     CHIP = "Razor AHRS"
@@ -150,9 +150,6 @@ class RazorAHRS:
             gyro = omega_from_qdot(q, dq / dt)                  # eq. (20)-(21): ω = W_η(q) q̇
         self._prev_q, self._prev_t = q, t_s
         return ImuSample(t_s, gyro, acc, q, 0)
-
-    def read(self, t_s: float) -> ImuSample:
-        return self.decode(self.read_raw(), t_s)
 
     def stop(self) -> None:
         self.port.write(CMD_STREAM_OFF)

@@ -256,6 +256,15 @@ class ValveLink:
     def failsafe(self) -> bool:
         return bool(self._flags & P.F_FAILSAFE)
 
+    def applied_duties(self) -> Optional[tuple[int, ...]]:
+        """The duties the MSP430 says it applies: the STATUS answering the latest command
+        (the freshest echo), else the latest TELEMETRY; None before either came."""
+        st = self.last_status
+        if st is not None:
+            return st.duties
+        tm = self.telemetry
+        return None if tm is None else tm.duties
+
     def link_up(self, timeout_s: float = 0.3) -> bool:
         """Something valid came from the MSP430 within timeout_s (telemetry comes every 100 ms)."""
         return self.last_rx_t is not None and self.clock() - self.last_rx_t <= timeout_s

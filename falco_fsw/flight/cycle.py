@@ -3,10 +3,10 @@
     read IMU -> EKF predict (torque allocated last cycle) + update -> controllers
     -> allocator -> valve curve -> valves.command
 
-`rcs_enabled` decides whether the valves get the duties or stay shut; the estimator
+The valve port's ``open`` (flight/valves.ValveAuthority: the mission's one valve
+decision) says whether the controllers run and the valves get duties; the estimator
 runs either way (it must have converged when the window opens, as in figure 16
-before t = 1 s). Whoever owns the flight mode (the state machine of issue 5, or a
-scenario through `rcs_window_open`) sets it before each cycle.
+before t = 1 s). The port decides again at the command itself and may still shut.
 
 Never raises: a bad sample, a non-finite estimate or demand, an allocator or driver
 error is flagged in the returned CycleRecord, counted, and the valves are shut.
@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from falco_fsw.flight.ports import ImuPort, ValvePort
 from falco_fsw.messages import AttitudeEstimate, ImuSample
 
-__all__ = ["ControlCycle", "CycleRecord", "rcs_window_open",
+__all__ = ["ControlCycle", "CycleRecord",
            "CYC_IMU_UNUSABLE", "CYC_NO_ESTIMATE", "CYC_ESTIMATE_INVALID", "CYC_DEMAND_INVALID",
            "CYC_SATURATED", "CYC_ALLOC_INVALID", "CYC_FAULT", "CYC_BAD_MASK"]
 
@@ -35,14 +37,6 @@ CYC_FAULT = 1 << 6             # an exception inside the cycle was caught (valve
 CYC_BAD_MASK = (CYC_ESTIMATE_INVALID | CYC_DEMAND_INVALID | CYC_ALLOC_INVALID | CYC_FAULT)
 
 
-def rcs_window_open(t_since_liftoff_s, window) -> bool:
-    """The RCS window of section 4 (cfg.rcs.window): on 4 s after liftoff, off at the
-    parachute. None (no liftoff yet) is closed. Replaceable by the state machine."""
-    if t_since_liftoff_s is None:
-        return False
-    return window.on_after_liftoff_s <= t_since_liftoff_s < window.off_after_liftoff_s
-
-
 @dataclass(slots=True)
 class CycleRecord:
     t_s: float
@@ -52,7 +46,7 @@ class CycleRecord:
     tau_demand: np.ndarray        # controllers' demand (τx, τy, τz), N·m
     thrust_n: np.ndarray          # allocated thrust per nozzle, N
     duty_counts: np.ndarray       # sent to the valves
-    rcs_enabled: bool
+    valves_open: bool             # the valve port's decision at the start of the cycle
     imu_flags: int
     flags: int
 
@@ -80,7 +74,8 @@ def _all_finite(a) -> bool:
 
 
 class ControlCycle:
-    def __init__(self, cfg, imu, valves, *, estimator, controller, allocator, valve_curve):
+    def __init__(self, cfg: Any, imu: ImuPort, valves: ValvePort, *, estimator: Any, controller: Any,
+                 allocator: Any, valve_curve: Any):
         self.cfg = cfg
         self.imu = imu
         self.valves = valves
@@ -90,7 +85,6 @@ class ControlCycle:
         self.curve = valve_curve
         self.period = 1.0 / cfg.control.rate_hz
         self.n = len(cfg.rcs.nozzles)
-        self.rcs_enabled = False
         self._was_enabled = False
         self._initialized = False
         self._t_last = None
@@ -116,7 +110,7 @@ class ControlCycle:
         tau = self._zero3
         thrusts = self._zeros_n
         duties = self._zero_duty
-        enabled = bool(self.rcs_enabled)
+        enabled = bool(self.valves.open)
         try:
             dt = self.period if self._t_last is None else t_s - self._t_last
             if not (0.0 < dt < 10.0 * self.period):

@@ -4,22 +4,33 @@ Deadline k is t0 + k·period (never "now + period", which would drift by every
 cycle's lateness). A cycle that ends after the next deadline is an overrun: it is
 counted, the deadlines already missed are skipped (counted too) and the loop
 resumes on the next future deadline, so a hiccup does not turn into a burst of
-back-to-back cycles. The loop never raises because of the cycle: an exception out
-of it (ControlCycle catches its own; this is the last line) is counted and the
-valves are shut.
+back-to-back cycles. The loop never raises because of the cycle or its hooks: an
+exception out of either (ControlCycle and the mission catch their own; this is the
+last line) is counted and ``safe()`` — the valves shut — is called.
 """
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional
+from typing import Any, Callable, Optional, Protocol
 
-__all__ = ["Executive"]
+from falco_fsw.flight.ports import Clock
+
+__all__ = ["Executive", "Steppable"]
+
+
+class Steppable(Protocol):
+    def step(self, t_s: float) -> Any: ...
+
+
+def _nothing() -> None:
+    return None
 
 
 class Executive:
-    def __init__(self, clock, period_s: float, cycle, *,
+    def __init__(self, clock: Clock, period_s: float, cycle: Steppable, *,
                  before_cycle: Optional[Callable[[float], None]] = None,
-                 after_cycle: Optional[Callable[[object], None]] = None):
+                 after_cycle: Optional[Callable[[Any], None]] = None,
+                 safe: Callable[[], None] = _nothing):
         if not (period_s > 0.0 and math.isfinite(period_s)):
             raise ValueError(f"period_s must be a positive finite number of seconds, got {period_s!r}")
         self.clock = clock
@@ -27,6 +38,7 @@ class Executive:
         self.cycle = cycle
         self.before_cycle = before_cycle
         self.after_cycle = after_cycle
+        self.safe = safe
         self.cycles = 0
         self.overruns = 0
         self.consecutive_overruns = 0
@@ -37,11 +49,17 @@ class Executive:
         self._stop = False
 
     @classmethod
-    def from_config(cls, cfg, clock, cycle, **kw) -> "Executive":
+    def from_config(cls, cfg: Any, clock: Clock, cycle: Steppable, **kw: Any) -> "Executive":
         return cls(clock, 1.0 / cfg.control.rate_hz, cycle, **kw)
 
     def stop(self) -> None:
         self._stop = True
+
+    def _safe(self) -> None:
+        try:
+            self.safe()
+        except Exception:
+            pass
 
     def run(self, *, until_s: Optional[float] = None, max_cycles: Optional[int] = None) -> int:
         """Run cycles until until_s (clock time, exclusive), max_cycles, or stop()."""
@@ -63,21 +81,20 @@ class Executive:
                 try:
                     self.before_cycle(deadline)
                 except Exception:
-                    # the mode decision failed: fly this cycle with the valves shut
                     self.hook_faults += 1
-                    if hasattr(self.cycle, "rcs_enabled"):
-                        self.cycle.rcs_enabled = False
+                    self._safe()
             try:
                 rec = self.cycle.step(deadline)
             except Exception:
                 self.cycle_faults += 1
                 rec = None
-                try:
-                    self.cycle.valves.shut()
-                except Exception:
-                    pass
+                self._safe()
             if self.after_cycle is not None and rec is not None:
-                self.after_cycle(rec)
+                try:
+                    self.after_cycle(rec)
+                except Exception:
+                    self.hook_faults += 1
+                    self._safe()
             self.cycles += 1
             run += 1
             k += 1

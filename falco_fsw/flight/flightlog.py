@@ -78,17 +78,134 @@ def free_bytes(path: str | Path) -> int:
     return st.f_bavail * st.f_frsize
 
 
+@dataclass(slots=True)
+class CycleView:
+    """What one row of the ``cycle`` stream is made of; the mission fills one in place
+    each cycle. ``sample`` is the IMU sample the cycle used (None before the first)."""
+    rec: Any = None                  # flight/cycle.CycleRecord
+    sample: Any = None               # messages.ImuSample
+    cycle: int = 0
+    mode: int = 0
+    estimator_ok: bool = False
+    applied: Optional[tuple] = None  # duties the MSP430 reports, None when unknown
+    tilt_rad: float = math.nan
+    supply_pressure_pa: float = math.nan
+    link_up: bool = False
+    sw_armed: bool = False
+    hw_armed: bool = False
+    valves_open: bool = False
+    late_s: float = math.nan
+    compute_s: float = math.nan
+    overruns: int = 0
+
+
+_NAN3 = (math.nan, math.nan, math.nan)
+
+
+def _imu3(attr: str):
+    def get(v: CycleView):
+        s = v.sample
+        a = None if s is None else getattr(s, attr)
+        return _NAN3 if a is None else a.tolist()
+    return get
+
+
+def _per_valve(get):
+    """A per-valve group: the getter's n values, or n NaN when it has none."""
+    def rows(v: CycleView, n: int):
+        vals = get(v)
+        return vals if vals is not None and len(vals) == n else [math.nan] * n
+    return rows
+
+
+# The ``cycle`` stream, one entry per column or per group of columns, in row order:
+# (name, unit, getter). A name with "{i}" is one column per valve (1-based); its
+# getter takes (view, n) and returns n values; the others take the view and return
+# the group's values. ``cycle_fields`` and ``cycle_row`` are both read off this table.
+CYCLE_COLUMNS: tuple = (
+    (("t_s",), "s", lambda v: (v.rec.t_s,)),
+    (("cycle",), "count", lambda v: (v.cycle,)),
+    (("mode",), "flight/state_machine.Mode", lambda v: (v.mode,)),
+    (("imu_t_s",), "s", lambda v: (math.nan if v.sample is None else v.sample.t_s,)),
+    (("gyro_x_rps", "gyro_y_rps", "gyro_z_rps"), "rad/s", _imu3("gyro_rps")),
+    (("accel_x_mps2", "accel_y_mps2", "accel_z_mps2"), "m/s²", _imu3("accel_mps2")),
+    (("imu_roll_rad", "imu_pitch_rad", "imu_yaw_rad"), "rad", _imu3("euler_rad")),
+    (("imu_flags",), "messages.IMU_* bits", lambda v: (math.nan if v.sample is None else v.sample.flags,)),
+    (("est_roll_rad", "est_pitch_rad", "est_yaw_rad"), "rad", lambda v: v.rec.q.tolist()),
+    (("est_roll_rate_rps", "est_pitch_rate_rps", "est_yaw_rate_rps"), "rad/s", lambda v: v.rec.qdot.tolist()),
+    (("est_degraded",), "0/1", lambda v: (0.0 if v.estimator_ok else 1.0,)),
+    (("tau_x_nm", "tau_y_nm", "tau_z_nm"), "N·m", lambda v: v.rec.tau_demand.tolist()),
+    (("thrust{i}_n",), "N", _per_valve(lambda v: v.rec.thrust_n.tolist())),
+    (("duty_cmd{i}_counts",), "PWM counts", _per_valve(lambda v: v.rec.duty_counts.tolist())),
+    (("duty_applied{i}_counts",), "PWM counts", _per_valve(lambda v: v.applied if v.link_up else None)),
+    (("cycle_flags",), "flight/cycle.CYC_* bits", lambda v: (v.rec.flags,)),
+    (("tilt_rad",), "rad", lambda v: (v.tilt_rad,)),
+    (("supply_pressure_pa",), "Pa gauge", lambda v: (v.supply_pressure_pa,)),
+    (("link_up",), "0/1", lambda v: (1.0 if v.link_up else 0.0,)),
+    (("sw_armed",), "0/1", lambda v: (1.0 if v.sw_armed else 0.0,)),
+    (("hw_armed",), "0/1", lambda v: (1.0 if v.hw_armed else 0.0,)),
+    (("valves_open",), "0/1 (flight/valves decision)", lambda v: (1.0 if v.valves_open else 0.0,)),
+    (("late_s",), "s", lambda v: (v.late_s,)),
+    (("compute_s",), "s", lambda v: (v.compute_s,)),
+    (("overruns",), "count", lambda v: (v.overruns,)),
+)
+
+# Columns renamed since logs were first written: the reader gives old logs today's names.
+# alloc_flags held the cycle's CYC_* bits all along (format 1 mislabelled it).
+LEGACY_NAMES = {"alloc_flags": "cycle_flags"}
+
+
+def _per_valve_group(names: tuple) -> bool:
+    return len(names) == 1 and "{i}" in names[0]
+
+
 def cycle_fields(n_valves: int) -> list[str]:
     """The columns of the ``cycle`` stream (SI, rad; names carry other units)."""
-    v = range(1, n_valves + 1)
-    return (["t_s", "cycle", "mode", "imu_t_s", "gyro_x_rps", "gyro_y_rps", "gyro_z_rps",
-             "accel_x_mps2", "accel_y_mps2", "accel_z_mps2", "imu_roll_rad", "imu_pitch_rad", "imu_yaw_rad",
-             "imu_flags", "est_roll_rad", "est_pitch_rad", "est_yaw_rad", "est_roll_rate_rps",
-             "est_pitch_rate_rps", "est_yaw_rate_rps", "est_degraded", "tau_x_nm", "tau_y_nm", "tau_z_nm"]
-            + [f"thrust{i}_n" for i in v] + [f"duty_cmd{i}_counts" for i in v]
-            + [f"duty_applied{i}_counts" for i in v]
-            + ["alloc_flags", "tilt_rad", "supply_pressure_pa", "link_up", "sw_armed", "hw_armed",
-               "late_s", "compute_s", "overruns"])
+    out: list[str] = []
+    for names, _unit, _get in CYCLE_COLUMNS:
+        if _per_valve_group(names):
+            out.extend(names[0].format(i=i) for i in range(1, n_valves + 1))
+        else:
+            out.extend(names)
+    return out
+
+
+def cycle_units(n_valves: int) -> dict[str, str]:
+    """Each column's unit (for the docs and exports)."""
+    out: dict[str, str] = {}
+    for names, unit, _get in CYCLE_COLUMNS:
+        if _per_valve_group(names):
+            out.update({names[0].format(i=i): unit for i in range(1, n_valves + 1)})
+        else:
+            out.update({n: unit for n in names})
+    return out
+
+
+def cycle_row(view: CycleView, n_valves: int, row: Optional[list] = None) -> list:
+    """One row of the ``cycle`` stream from the table (``row`` is reused when given)."""
+    if row is None:
+        row = []
+    else:
+        row.clear()
+    for names, _unit, get in CYCLE_COLUMNS:
+        if _per_valve_group(names):
+            row.extend(get(view, n_valves))
+        else:
+            row.extend(get(view))
+    return row
+
+
+def _log_directory(directory: str | Path, min_free_bytes: int) -> Path:
+    d = Path(directory)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LogError(f"cannot create log directory {d}: {exc.strerror}") from None
+    free = free_bytes(d)
+    if free < min_free_bytes:
+        raise LogError(f"log disk nearly full: {free / 2**20:.1f} MiB free in {d}, "
+                       f"flight.log.min_free_bytes asks for {min_free_bytes / 2**20:.1f} MiB")
+    return d
 
 
 def _record(rtype: int, payload: bytes) -> bytes:
@@ -147,15 +264,7 @@ class FlightLogWriter:
     def open_new(cls, directory: str | Path, streams: dict[str, list[str]], *, min_free_bytes: int = 0,
                  prefix: str = "flight", **kw) -> "FlightLogWriter":
         """A new numbered file in ``directory``; refuses when the disk is nearly full."""
-        d = Path(directory)
-        try:
-            d.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise LogError(f"cannot create log directory {d}: {exc.strerror}") from None
-        free = free_bytes(d)
-        if free < min_free_bytes:
-            raise LogError(f"log disk nearly full: {free / 2**20:.1f} MiB free in {d}, "
-                           f"flight.log.min_free_bytes asks for {min_free_bytes / 2**20:.1f} MiB")
+        d = _log_directory(directory, min_free_bytes)
         pat = re.compile(re.escape(prefix) + r"-(\d+)" + re.escape(SUFFIX) + "$")
         n = 1 + max((int(m.group(1)) for p in d.iterdir() if (m := pat.match(p.name))), default=0)
         for _ in range(100):        # O_EXCL: a concurrent writer takes the next number
@@ -166,6 +275,15 @@ class FlightLogWriter:
                     raise
                 n += 1
         raise LogError(f"no free log file name in {d}")
+
+    @classmethod
+    def open_path(cls, path: str | Path, streams: dict[str, list[str]], *, min_free_bytes: int = 0,
+                  **kw) -> "FlightLogWriter":
+        """A new file at ``path`` (never appended to: an existing file is refused); the
+        same disk checks as ``open_new``."""
+        p = Path(path)
+        _log_directory(p.parent, min_free_bytes)
+        return cls(p, streams, **kw)
 
     # ------------------------------------------------------------ loop side
     def stream_id(self, name: str) -> int:
@@ -391,6 +509,8 @@ def read(path: str | Path) -> FlightLogData:
         raise LogError(f"{p}: format version {header.get('version')} is newer than this reader "
                        f"({FORMAT_VERSION})")
     fields = {k: list(v) for k, v in header["streams"].items()}
+    if "cycle" in fields:
+        fields["cycle"] = [LEGACY_NAMES.get(f, f) for f in fields["cycle"]]
     names = list(fields)
     rows: dict[str, list[bytes]] = {k: [] for k in names}
     sizes = [8 * len(fields[k]) for k in names]

@@ -21,24 +21,29 @@ A raw chip (no attitude of its own, e.g. the MPU-6050) is aligned on the pad by 
 port itself: while the rocket stands still, each sample carries the tilt (0, θ, ψ)
 from the mean specific force of the last ``imu.alignment_samples`` (gravity, eq. 11;
 roll unobservable, so 0 = the pad's roll) and the rates minus their mean (the gyro
-bias). At liftoff — ``liftoff()`` from the flight state machine (the umbilical), or
-a specific force above ``imu.liftoff_accel_g`` — the alignment is frozen from the
-samples before it (gnc.alignment.align), the bias is kept, and from then on
+bias). Liftoff is the flight state machine's to declare (one detector: acceleration
+and/or umbilical, flight.liftoff_*); on its BOOST transition the mission calls
+``liftoff(t)`` with the time the liftoff began, and the alignment is frozen from the
+samples before it (gnc.alignment.align), the bias kept, and from then on
 ``euler_rad`` is None: the estimator integrates the rates, and the accelerometer,
 which now measures thrust and drag, is never used as a vertical reference again.
+While the machine is still counting its liftoff samples, a sample above
+``rest_limit_mps2`` (the machine's own flight.liftoff_accel_mps2) is not averaged
+into the pad alignment: it is not the rocket at rest.
 With ``imu.angles_after_liftoff: false`` a fusing chip is treated the same way from
 liftoff on (its angles dropped, its rates kept): the fusion on the chip also takes
 its accelerometer for the vertical, and the boost's 8 g may pull it.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
-from falco_fsw.drivers.imu import Plausibility, PlausibilityLimits
+from falco_fsw.drivers.imu import ImuDriver, Plausibility, PlausibilityLimits
 from falco_fsw.gnc.alignment import Alignment, align, tilt_from_gravity
 from falco_fsw.messages import IMU_DEGRADED, IMU_REJECTED, IMU_STALE, ImuSample
 
@@ -68,11 +73,12 @@ class ImuPortCounters:
 
 
 class DriverImuPort:
-    """``DriverImuPort(driver, imu_cfg, time_fn=time.perf_counter)``; the driver has
-    ``read_raw() -> bytes``, ``decode(raw, t_s) -> ImuSample``, ``fuses_attitude``
-    and optionally ``read_calibration()``."""
+    """``DriverImuPort(driver, imu_cfg, rest_limit_mps2, time_fn=time.perf_counter)``
+    over a drivers/imu.ImuDriver (read_raw, decode, raw_fault, resume, read_calibration,
+    fuses_attitude)."""
 
-    def __init__(self, driver, imu_cfg, time_fn: Callable[[], float] = time.perf_counter):
+    def __init__(self, driver: ImuDriver, imu_cfg: Any, rest_limit_mps2: float,
+                 time_fn: Callable[[], float] = time.perf_counter):
         self.driver = driver
         self.retry_count = int(imu_cfg.retry_count)
         self.retry_budget_s = float(imu_cfg.retry_budget_s)
@@ -85,7 +91,7 @@ class DriverImuPort:
         self.last_error: Optional[BaseException] = None
         self.gyro_bias_rps = np.zeros(3)
         self._good_run = 0
-        fuses = bool(getattr(driver, "fuses_attitude", False))
+        fuses = driver.fuses_attitude
         self._last_good = ImuSample(float("nan"), np.zeros(3), np.zeros(3),
                                     np.zeros(3) if fuses else None, IMU_STALE)
         self._have_good = False
@@ -93,18 +99,21 @@ class DriverImuPort:
         self.pad_aiding = not fuses
         self.launched = False
         self.alignment: Optional[Alignment] = None
-        n = int(getattr(imu_cfg, "alignment_samples", 50))
+        n = int(imu_cfg.alignment_samples)
         self._buf_g = np.zeros((n, 3))
         self._buf_a = np.zeros((n, 3))
+        self._buf_t = np.full(n, np.nan)
         self._buf_n = 0
         self._buf_i = 0
-        self._liftoff_f2 = (float(getattr(imu_cfg, "liftoff_accel_g", 2.0)) * 9.80665) ** 2
+        if not (math.isfinite(rest_limit_mps2) and rest_limit_mps2 > 0):
+            raise ValueError(f"rest_limit_mps2 {rest_limit_mps2!r}: expected a positive specific force")
+        self._rest_f2 = float(rest_limit_mps2) ** 2
         # a fusing chip may be told to fly on its rates only once the boost has begun
-        self.angles_after_liftoff = bool(getattr(imu_cfg, "angles_after_liftoff", True))
+        self.angles_after_liftoff = bool(imu_cfg.angles_after_liftoff)
 
     @property
     def fuses_attitude(self) -> bool:
-        return bool(getattr(self.driver, "fuses_attitude", False))
+        return self.driver.fuses_attitude
 
     def set_gyro_bias(self, bias_rps) -> None:
         """Body-axis gyro bias measured on the pad (gnc.alignment), removed from every rate."""
@@ -116,38 +125,46 @@ class DriverImuPort:
     # --------------------------------------------------------- raw-chip pad alignment
     ALIGN_GUARD_SAMPLES = 3        # left out at liftoff: they may hold the first of the thrust
 
-    def liftoff(self) -> Optional[Alignment]:
-        """Freeze the pad alignment (raw chip); idempotent. Returns it (None if the
-        port never had two samples at rest, or the chip fuses attitude itself)."""
+    def liftoff(self, t_s: float = math.inf) -> None:
+        """Freeze the pad alignment (raw chip) from the samples taken before ``t_s``, the
+        time the state machine's liftoff began, less ALIGN_GUARD_SAMPLES; idempotent.
+        ``self.alignment`` stays None if the port never had two samples at rest, or the
+        chip fuses attitude itself."""
         if self.launched or not self.pad_aiding:
             self.launched = True
-            return self.alignment
+            return
         self.launched = True
         n, N = self._buf_n, self._buf_g.shape[0]
-        k = n - self.ALIGN_GUARD_SAMPLES
-        if k >= 2:
-            idx = [(self._buf_i - n + j) % N for j in range(k)]       # oldest first
-            self.alignment = align(self._buf_g[idx], self._buf_a[idx])
+        idx = [(self._buf_i - n + j) % N for j in range(n)]       # oldest first
+        before = [i for i in idx if not self._buf_t[i] >= t_s]
+        keep = before[:max(0, len(before) - self.ALIGN_GUARD_SAMPLES)]
+        if len(keep) >= 2:
+            self.alignment = align(self._buf_g[keep], self._buf_a[keep])
             self.set_gyro_bias(self.alignment.gyro_bias_rps)
-        return self.alignment
 
     def _pad_aid(self, s: ImuSample) -> None:
         a = s.accel_mps2
-        if a[0] * a[0] + a[1] * a[1] + a[2] * a[2] > self._liftoff_f2:
-            self.liftoff()
+        if a[0] * a[0] + a[1] * a[1] + a[2] * a[2] > self._rest_f2:
+            # not at rest (thrust building before the machine's liftoff count is full): the
+            # sample keeps the current pad reference and is left out of its average
+            self._pad_reference(s)
             return
         N = self._buf_g.shape[0]
+        self._buf_t[self._buf_i] = s.t_s
         self._buf_g[self._buf_i] = s.gyro_rps
         self._buf_a[self._buf_i] = a
         self._buf_i = (self._buf_i + 1) % N
         self._buf_n = min(self._buf_n + 1, N)
+        self._pad_reference(s)
+
+    def _pad_reference(self, s: ImuSample) -> None:
+        """The sample's attitude and rates referred to the pad average so far."""
         n = self._buf_n
-        if n < N:
-            g_mean = self._buf_g[:n].mean(axis=0)
-            a_mean = self._buf_a[:n].mean(axis=0)
-        else:
-            g_mean = self._buf_g.mean(axis=0)
-            a_mean = self._buf_a.mean(axis=0)
+        if n == 0:
+            s.euler_rad = None
+            return
+        g_mean = self._buf_g[:n].mean(axis=0)
+        a_mean = self._buf_a[:n].mean(axis=0)
         theta, psi = tilt_from_gravity(a_mean)
         s.euler_rad = np.array([0.0, theta, psi])
         s.gyro_rps = s.gyro_rps - g_mean
@@ -177,21 +194,19 @@ class DriverImuPort:
 
     def _raw_fault(self, raw: bytes) -> str:
         """The chip-specific checks of the driver (saturation, register ranges)."""
-        f = getattr(self.driver, "raw_fault", None)
-        return f(raw) if f is not None else ""
+        return self.driver.raw_fault(raw)
 
     def _try_resume(self) -> None:
         """Degraded: every ``degraded_after`` failed cycles, configure the chip again
         (it may have been reset by a brown-out). A fusing chip that restarts in flight
         starts its fusion afresh from an accelerometer that measures thrust and drag,
         not gravity: its angles are not used again in this flight, only its rates."""
-        resume = getattr(self.driver, "resume", None)
         c = self.counters
-        if resume is None or c.consecutive_failures % self.degraded_after != 0:
+        if c.consecutive_failures % self.degraded_after != 0:
             return
         c.resume_attempts += 1
         try:
-            resume()
+            self.driver.resume()
         except Exception as exc:
             self.last_error = exc
             return
@@ -229,7 +244,7 @@ class DriverImuPort:
     def _read(self, t_s: float) -> ImuSample:
         c = self.counters
         c.reads += 1
-        if c.reads % CALIBRATION_EVERY_READS == 0 and hasattr(self.driver, "read_calibration"):
+        if c.reads % CALIBRATION_EVERY_READS == 0:
             try:
                 self.driver.read_calibration()
             except Exception as exc:
@@ -253,13 +268,8 @@ class DriverImuPort:
             return self._fail(IMU_REJECTED, t_s)
         if self.pad_aiding and not self.launched:
             self._pad_aid(s)
-        else:
-            if not self.launched:
-                a = s.accel_mps2
-                if a[0] * a[0] + a[1] * a[1] + a[2] * a[2] > self._liftoff_f2:
-                    self.liftoff()
-            if self.launched and not self.angles_after_liftoff:
-                s.euler_rad = None
+        elif self.launched and not self.angles_after_liftoff:
+            s.euler_rad = None
         if self.launched or not self.pad_aiding:
             s.gyro_rps -= self.gyro_bias_rps
         c.consecutive_failures = 0

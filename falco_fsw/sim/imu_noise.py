@@ -103,6 +103,9 @@ class SimImuPort:
         """Noisy truth now, for the simulated chips of the IMU drivers."""
         return self.noise.corrupt(self.vehicle.imu_truth())
 
+    def liftoff(self, t_s: float) -> None:
+        """Nothing is referenced to the pad: the truth needs no alignment."""
+
     def read(self, t_s: float) -> ImuSample:
         from falco_fsw.messages import IMU_REJECTED
         try:

@@ -9,8 +9,7 @@ each simulated millisecond it delivers the bytes the UART would have carried by 
 for transmission at the UART's pace, and hands any change of the applied duties to
 ``sink`` — so the simulated valves feel what the C core applied, when it applied it.
 
-``LinkedValvePort`` is the whole chain for the simulator's harness: ValveLink on the
-pty -> emulator -> the world's valves, arming done on the pad before t0.
+app/link.emulated_link joins it to a ValveLink; app/sil.py flies the mission through it.
 
 Lock step on a real pty needs one precaution: the kernel moves pty bytes
 asynchronously, so in ``sync`` mode the emulator waits (briefly, bounded) until bytes
@@ -38,8 +37,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-__all__ = ["Msp430Emulator", "LinkedValvePort", "build_host_library", "load_core", "STATS", "FW_DIR",
-           "HOST_LIB"]
+__all__ = ["Msp430Emulator", "build_host_library", "load_core", "STATS", "FW_DIR", "HOST_LIB"]
 
 FW_DIR = Path(__file__).resolve().parents[2] / "firmware" / "msp430"
 HOST_LIB = FW_DIR / "build" / "host" / "libfalco_fw.so"
@@ -356,73 +354,3 @@ def _release(master: int, slave: int, tmpdir: str) -> None:
         except OSError:
             pass
     shutil.rmtree(tmpdir, ignore_errors=True)
-
-
-class LinkedValvePort:
-    """ValvePort for the simulator through the whole link: ValveLink (real pyserial on
-    the pty) -> Msp430Emulator (the C core) -> ``world.apply_duties``.
-
-    The world's physics advance inside the emulator's millisecond loop (``driven``),
-    so a duty reaches the valves at the millisecond the core applied it. When the world
-    is already a participant of the clock, its ``advance_to`` is routed through the
-    emulator (``take_over``) so the order of registration does not matter.
-    On construction the MSP430 is armed on the pad, before t0: ARM with the key, then
-    the firmware's warning runs off the clock (the 2015 buzzer's seven seconds)."""
-
-    def __init__(self, world, clock, link_cfg, *, arm: bool = True, take_over: bool = True):
-        from falco_fsw.drivers.valve_link import ValveLink
-        self.world = world
-        inner = world.advance_to
-        self.emulator = Msp430Emulator(baud=link_cfg.baud, t0_s=clock.now(), sink=world.apply_duties,
-                                       driven=_Call(inner))
-        self.link = ValveLink.from_config(link_cfg, self.emulator.port_name,
-                                          n_valves=getattr(world, "n", N_VALVES), clock=clock.now)
-        self.emulator.expect_rx = lambda: self.link.stats.bytes_sent
-        self._p0 = link_cfg.pressure_zero_counts
-        self._pa = link_cfg.pressure_pa_per_count
-        if take_over:
-            world.advance_to = self.emulator.advance_to
-        clock.add(self.emulator)
-        if arm:
-            self.link.arm()
-            self.emulator.run_offclock(int(round(self.emulator.arm_warning_s * 1e3)) + 5, host=self.link.poll)
-            self.link.poll()
-            if not self.emulator.armed:
-                raise RuntimeError("the emulated MSP430 did not arm: link.arm_key differs from the "
-                                   f"firmware's key (0x{self.emulator.arm_key:08X})")
-
-    def command(self, duty_counts) -> None:
-        self._pressure()
-        self.link.command(duty_counts)
-
-    def shut(self) -> None:
-        self.link.shut()
-
-    def _pressure(self) -> None:
-        supply = getattr(self.world, "supply", None)
-        if supply is None or self._pa <= 0:
-            return
-        try:
-            p = float(supply.pressure(self.world.t))
-        except Exception:
-            return
-        if math.isfinite(p):
-            counts = self._p0 + p / self._pa
-            self.emulator.set_adc(0, int(round(counts)))
-            self.emulator.set_adc(1, int(round(counts)))
-
-    def close(self) -> None:
-        self.link.close()
-        self.emulator.close()
-
-
-class _Call:
-    """A participant from a bound advance_to (kept before any take-over)."""
-
-    __slots__ = ("fn",)
-
-    def __init__(self, fn):
-        self.fn = fn
-
-    def advance_to(self, t_s: float) -> None:
-        self.fn(t_s)

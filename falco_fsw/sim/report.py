@@ -22,7 +22,7 @@ from typing import Optional
 
 import numpy as np
 
-from falco_fsw.sim.scenarios import COLUMNS, FlightRun
+from falco_fsw.sim.flightrun import COLUMNS, FlightRun
 
 __all__ = ["PAPER", "build_report", "write_report", "write_telemetry", "telemetry_columns",
            "summary_table", "TELEMETRY_FILES", "REPORT_KEYS"]

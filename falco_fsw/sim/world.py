@@ -17,7 +17,7 @@ from falco_fsw.gnc.valve_curve import ValveCurve
 from falco_fsw.sim.gas import RcsSupply
 from falco_fsw.sim.vehicle import AttitudeOnly, Vehicle
 
-__all__ = ["World", "InProcessValvePort", "nozzle_matrices"]
+__all__ = ["World", "nozzle_matrices", "seeds"]
 
 
 def nozzle_matrices(nozzles) -> tuple[np.ndarray, np.ndarray]:
@@ -152,16 +152,7 @@ class World:
         return self.vehicle.imu_truth()
 
 
-class InProcessValvePort:
-    """ValvePort straight into the world: duties applied as commanded, no link."""
-
-    def __init__(self, world: World):
-        self.world = world
-        self.commands = 0
-
-    def command(self, duty_counts) -> None:
-        self.commands += 1
-        self.world.apply_duties(duty_counts)
-
-    def shut(self) -> None:
-        self.world.shut()
+def seeds(seed: int) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
+    """Independent streams (world gusts, IMU noise) from one user seed."""
+    world, imu = np.random.SeedSequence(int(seed)).spawn(2)
+    return world, imu

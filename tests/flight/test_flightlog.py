@@ -14,7 +14,7 @@ from falco_fsw import config
 from falco_fsw.flight import flightlog
 from falco_fsw.flight.flightlog import FlightLogWriter, LogError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 STREAMS = {"cycle": ["t_s", "a", "b"], "truth": ["t_s", "alt_m"]}
 
 

@@ -15,7 +15,7 @@ import pytest
 from falco_fsw import config
 from falco_fsw.flight.service import GcGuard, Notifier, StopSignals
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 UNIT = ROOT / "systemd" / "falco-fsw.service"
 
 

@@ -1,13 +1,12 @@
-"""One set of tools for both kinds of flight: the flight log and `falco sim`'s FlightRun.
+"""A flight log read back as a FlightRun (sim/flightrun.py).
 
-- ``run_from_log(data)`` turns a flight log (flight/flightlog.py) into the FlightRun of
-  sim/scenarios.py, so `falco log plot` draws it with sim/plots.py's own functions.
+``run_from_log(data)`` turns a flight log (flight/flightlog.py) — a flight, or a
+`falco sim` / `falco fly --sim` flight, which the same mission logs the same way —
+into a FlightRun, so `falco log plot` draws it with sim/plots.py's own functions.
   With a truth stream (`falco fly --sim`) the series are the simulated truth on the
   world's time since ignition, as in `falco sim`; without (a real flight) they are the
   flight software's view: the estimate, the IMU's rates, the commanded thrusts and the
   thrusts the MSP430's reported duties give through the valve curve.
-- ``write_run_log(path, cfg, run)`` writes a FlightRun as a flight log, so a `falco sim`
-  run can be read with `falco log info|export|plot` like a flight.
 """
 from __future__ import annotations
 
@@ -16,10 +15,10 @@ import math
 import numpy as np
 
 from falco_fsw.flight import flightlog
-from falco_fsw.flight.mission import TRUTH_FIELDS
 from falco_fsw.flight.state_machine import Mode
+from falco_fsw.sim.flightrun import FlightRun
 
-__all__ = ["run_from_log", "write_run_log"]
+__all__ = ["run_from_log"]
 
 
 def _events_rcs(events):
@@ -29,7 +28,6 @@ def _events_rcs(events):
 
 
 def run_from_log(d: flightlog.FlightLogData, cfg=None):
-    from falco_fsw.sim.scenarios import FlightRun
     cyc = d.table("cycle")
     n = sum(1 for f in d.fields["cycle"] if f.startswith("thrust") and f.endswith("_n"))
     on, off = _events_rcs(d.events)
@@ -81,48 +79,7 @@ def run_from_log(d: flightlog.FlightLogData, cfg=None):
                    "tau_x": c["tau_x_nm"], "tau_y": c["tau_y_nm"], "tau_z": c["tau_z_nm"],
                    "thrust_commanded": np.column_stack([c[f"thrust{i + 1}_n"] for i in range(n)]),
                    "duty_counts": np.column_stack([c[f"duty_cmd{i + 1}_counts"] for i in range(n)]),
-                   "rcs_enabled": c["mode"] == int(Mode.RCS), "flags": c["alloc_flags"], "imu_flags": c["imu_flags"]})
+                   "rcs_enabled": c["mode"] == int(Mode.RCS), "flags": c["cycle_flags"], "imu_flags": c["imu_flags"]})
     meta = d.header.get("meta", {})
     return FlightRun(scenario=scenario, label="rcs", rcs=True, seed=int(meta.get("seed", 0) or 0), n_valves=n,
                      series=series, summary=summary)
-
-
-def write_run_log(path, cfg, run, meta=None) -> str:
-    """A `falco sim` FlightRun as a flight log (cycle + truth streams, the RCS window as events)."""
-    s = run.series
-    n = run.n_valves
-    fields = flightlog.cycle_fields(n)
-    m = {"sim": True, "source": "falco sim", "scenario": run.scenario, "run": run.label, "seed": run.seed}
-    m.update(meta or {})
-    w = flightlog.FlightLogWriter(path, {"cycle": fields, "truth": TRUTH_FIELDS}, config=cfg, meta=m,
-                                  queue_records=len(s["t_s"]) * 2 + 16)
-    idx = {f: i for i, f in enumerate(fields)}
-    t = s["t_s"]
-    rows = len(t)
-    deg = math.degrees
-    enabled = np.asarray(s["rcs_enabled"], dtype=bool)
-    mode = np.where(enabled, float(Mode.RCS), float(Mode.COAST))
-    for k in range(rows):
-        row = [math.nan] * len(fields)
-        row[idx["t_s"]], row[idx["cycle"]], row[idx["mode"]] = t[k], k, mode[k]
-        row[idx["est_roll_rad"]], row[idx["est_pitch_rad"]], row[idx["est_yaw_rad"]] = (
-            s["est_phi"][k], s["est_theta"][k], s["est_psi"][k])
-        row[idx["tau_x_nm"]], row[idx["tau_y_nm"]], row[idx["tau_z_nm"]] = s["tau_x"][k], s["tau_y"][k], s["tau_z"][k]
-        for i in range(n):
-            row[idx[f"thrust{i + 1}_n"]] = s["thrust_commanded"][k, i]
-            row[idx[f"duty_cmd{i + 1}_counts"]] = s["duty_counts"][k, i]
-        row[idx["alloc_flags"]], row[idx["imu_flags"]] = s["flags"][k], s["imu_flags"][k]
-        row[idx["supply_pressure_pa"]] = s["pressure_pa"][k]
-        row[idx["overruns"]] = run.summary.get("loop_overruns", 0) or 0
-        w.write(0, row)
-        th = [float(s["thrust_applied"][k, i]) if i < n else 0.0 for i in range(4)]
-        w.write(1, (t[k], t[k], deg(s["phi"][k]), deg(s["theta"][k]), deg(s["psi"][k]), deg(s["wx"][k]),
-                    deg(s["wy"][k]), deg(s["wz"][k]), deg(s["deviation"][k]), *th, s["altitude"][k],
-                    s["speed"][k], math.nan, s["c1"][k], s["c2"][k], s["pressure_pa"][k], s["gas_used_g"][k]))
-    edges = np.flatnonzero(np.diff(enabled.astype(int)))
-    for e in edges:
-        on = bool(enabled[e + 1])
-        w.event(float(t[e + 1]), "transition", sync=False, from_mode="COAST" if on else "RCS",
-                to_mode="RCS" if on else "DESCENT", cause="falco sim: RCS window")
-    w.close(summary=run.summary)
-    return str(w.path)

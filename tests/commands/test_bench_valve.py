@@ -12,7 +12,7 @@ from falco_fsw import config
 from falco_fsw.cli import build_parser, main
 from falco_fsw.commands import bench_valve
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CFG = config.load()
 
 

@@ -26,7 +26,7 @@ from falco_fsw.flight.service import Notifier
 from falco_fsw.flight.sil import SilFaults, build_sil
 from falco_fsw.flight.state_machine import Mode
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CFG = config.load()
 DT = CFG.dt_s
 ON, OFF = CFG.rcs.window.on_after_liftoff_s, CFG.rcs.window.off_after_liftoff_s

@@ -11,7 +11,7 @@ import pytest
 from falco_fsw import cli, config
 from falco_fsw.commands import replay
 
-DATA = Path(__file__).resolve().parent / "data" / "flyarocket-2015" / "imu_log.txt"   # copy, see its README
+DATA = Path(__file__).resolve().parents[1] / "data" / "flyarocket-2015" / "imu_log.txt"   # copy, see its README
 
 
 @pytest.fixture(scope="module")

@@ -53,7 +53,7 @@ def test_vector_streams_whole_and_byte_by_byte(s):
 def test_vectors_file_is_current():
     import importlib.util
     from pathlib import Path
-    spec = importlib.util.spec_from_file_location("gen", Path(__file__).parents[1] / "tools" / "gen_link_vectors.py")
+    spec = importlib.util.spec_from_file_location("gen", Path(__file__).parents[2] / "tools" / "gen_link_vectors.py")
     gen = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(gen)
     assert gen.render() == gen.OUT.read_text(), "tests/vectors/link_frames.txt is stale: run tools/gen_link_vectors.py"

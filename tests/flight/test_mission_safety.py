@@ -14,7 +14,7 @@ from falco_fsw.flight.arming import ScriptedSwitch
 from falco_fsw.flight.sil import build_sil
 from falco_fsw.flight.state_machine import Mode
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CFG = config.load()
 DT = CFG.dt_s
 

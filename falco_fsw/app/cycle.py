@@ -1,0 +1,25 @@
+"""The control cycle with the GNC of the paper, built from the configuration alone."""
+from __future__ import annotations
+
+from falco_fsw.flight.cycle import ControlCycle
+from falco_fsw.flight.ports import ImuPort, ValvePort
+from falco_fsw.gnc.allocation import ThrustAllocator
+from falco_fsw.gnc.control import AttitudeController
+from falco_fsw.gnc.estimator import AttitudeEKF
+from falco_fsw.gnc.valve_curve import ValveCurve
+
+__all__ = ["build_cycle", "cycle_factory"]
+
+
+def build_cycle(cfg, imu: ImuPort, valves: ValvePort) -> ControlCycle:
+    """IMU port -> EKF (estimator.filter) -> PD/P controllers (eq. 44-49) -> allocator
+    (eq. 50-52) -> valve curve -> valve port."""
+    return ControlCycle(cfg, imu, valves, estimator=AttitudeEKF.from_config(cfg),
+                        controller=AttitudeController.from_config(cfg),
+                        allocator=ThrustAllocator.from_config(cfg, r_max=cfg.rcs.max_thrust_n),
+                        valve_curve=ValveCurve.from_config(cfg.rcs.valve_curve))
+
+
+def cycle_factory(cfg):
+    """``make_cycle(imu, valves)`` for flight/mission.FlightMission."""
+    return lambda imu, valves: build_cycle(cfg, imu, valves)
