@@ -36,7 +36,7 @@ from typing import Optional
 
 import numpy as np
 
-from falco_fsw.gnc.simplex import WarmStart, _solve, warm_only
+from falco_fsw.gnc.simplex import WarmStart, solve_lp_lists, warm_only
 
 __all__ = ["AllocStatus", "ThrustAllocator", "closed_form_allocate", "falco4_B", "roll_rotation"]
 
@@ -145,7 +145,7 @@ class ThrustAllocator:
         if x is None and self.last_status == AllocStatus.OK:
             # last cycle was attainable: most likely this one is too, one cold LP decides
             # (warm_only above has just tried the remembered bases on this data)
-            res = _solve(self._ones, rows, b, ub, self._warm_min, try_warm=False)
+            res = solve_lp_lists(self._ones, rows, b, ub, self._warm_min, try_warm=False)
             x = res.x if res.status == "optimal" else None
         if x is not None:
             self.last_status = AllocStatus.OK
@@ -156,19 +156,19 @@ class ThrustAllocator:
         n = self.n
         A_rows = [rows[0] + [0.0, -tx], rows[1] + [-by, 0.0], rows[2] + [-bz, 0.0]]
         cost = [0.0] * n + [-1.0, 0.0]
-        ra = _solve(cost, A_rows, [0.0, 0.0, 0.0], ub + [1.0, 1.0], self._warm_a)
+        ra = solve_lp_lists(cost, A_rows, [0.0, 0.0, 0.0], ub + [1.0, 1.0], self._warm_a)
         if ra.status != "optimal":
             return self._fail()
         s_star = 1.0 if ra.x[n] >= 1.0 - _ONE_TOL else ra.x[n]
         # LP B: max t at s*.
         B_rows = [rows[0] + [-tx], rows[1] + [0.0], rows[2] + [0.0]]
-        rb = _solve([0.0] * n + [-1.0], B_rows, [0.0, s_star * by, s_star * bz], ub + [1.0],
+        rb = solve_lp_lists([0.0] * n + [-1.0], B_rows, [0.0, s_star * by, s_star * bz], ub + [1.0],
                     self._warm_b)
         if rb.status != "optimal":
             return self._fail()
         t_star = 1.0 if rb.x[n] >= 1.0 - _ONE_TOL else rb.x[n]
         # LP C: min total thrust for the torque decided above.
-        rc = _solve(self._ones, rows, [t_star * tx, s_star * by, s_star * bz], ub, self._warm_min)
+        rc = solve_lp_lists(self._ones, rows, [t_star * tx, s_star * by, s_star * bz], ub, self._warm_min)
         if rc.status != "optimal":
             return self._fail()
         saturated = s_star < 1.0 or t_star < 1.0

@@ -41,7 +41,8 @@ from typing import NamedTuple, Optional, Sequence
 
 from falco_fsw.gnc.small_linalg import inv3
 
-__all__ = ["LPResult", "WarmStart", "solve_lp", "PIVOT_TOL", "COST_TOL", "FEAS_TOL", "RATIO_TOL"]
+__all__ = ["LPResult", "WarmStart", "solve_lp", "solve_lp_lists", "warm_only",
+           "PIVOT_TOL", "COST_TOL", "FEAS_TOL", "RATIO_TOL"]
 
 PIVOT_TOL = 1e-9
 COST_TOL = 1e-10
@@ -362,12 +363,20 @@ def solve_lp(c: Sequence[float], A_eq, b_eq: Sequence[float], upper=None,
         raise ValueError("solve_lp: A_eq contains NaN or inf")
     if any(math.isnan(u) or u == -_INF for u in ub):
         raise ValueError(f"solve_lp: upper must hold numbers or +inf, got {ub}")
-    return _solve(c, A, b, ub, warm)
+    return solve_lp_lists(c, A, b, ub, warm)
 
 
-def _solve(c: list, A: list, b: list, ub: list, warm: Optional[WarmStart] = None,
-           try_warm: bool = True) -> LPResult:
-    """solve_lp on validated lists of floats (the allocator's entry: no checks, no copies).
+def solve_lp_lists(c: list, A: list, b: list, ub: list, warm: Optional[WarmStart] = None,
+                   try_warm: bool = True) -> LPResult:
+    """solve_lp without its checks and copies: the entry for a caller in the control
+    cycle (the allocator) that validates its own data once.
+
+    The caller guarantees what solve_lp would check: c, b and ub are lists of floats of
+    lengths n, m, n; A is a list of m lists of n floats; everything is finite except
+    entries of ub, which may be +inf (never NaN or −inf; a negative one makes the
+    problem "infeasible"). A, c and ub are read, never modified, so the caller may pass
+    the same objects every cycle: the warm start reuses a basis inverse when A is the
+    very object it was computed for, and takes the bounds afresh on every call.
     try_warm False: the caller has just tried ``warm`` on this very data (warm_only) and
     it did not fit; solve cold at once (the new basis is still remembered in ``warm``)."""
     n = len(c)
