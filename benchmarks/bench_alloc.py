@@ -59,7 +59,7 @@ def run(quick: bool = False) -> dict:
     probs = demands(n, cfg)
     g = cfg.rcs.geometry
     f, h = g.roll_arm_m, g.nozzle_arm_m
-    alloc = ThrustAllocator.from_config(cfg)
+    alloc = ThrustAllocator.from_config(cfg, r_max=None)     # unbounded: eq. (52) as linprog gets it
     B = alloc.B
     Bl = B.tolist()
     ones = [1.0] * B.shape[1]
@@ -77,7 +77,7 @@ def run(quick: bool = False) -> dict:
     # warm the code paths (imports, first-call caches) outside the timed loops
     for tau, roll in probs[:50]:
         alloc.allocate(tau, roll), ours_cold(tau, roll), closed(tau, roll)
-    alloc = ThrustAllocator.from_config(cfg)
+    alloc = ThrustAllocator.from_config(cfg, r_max=None)
 
     t_ours, x_ours = _time_calls(alloc.allocate, probs)
     t_cold, x_cold = _time_calls(ours_cold, probs)
@@ -131,7 +131,7 @@ def run(quick: bool = False) -> dict:
 
     # bounded: the flight's allocator against the closed form's saturation rule
     rmax = cfg.rcs.max_thrust_n
-    ab = ThrustAllocator.from_config(cfg, r_max=rmax)
+    ab = ThrustAllocator.from_config(cfg)                     # bounded by cfg.rcs.max_thrust_n
     t_b, x_b = _time_calls(ab.allocate, probs)
     t_bcf, x_bcf = _time_calls(lambda tau, roll: closed_form_allocate(tau, roll, f, h, r_max=rmax), probs)
     sat = sum(1 for tau, roll in probs if _saturates(tau, roll, f, h, rmax))

@@ -1,8 +1,9 @@
 """Optimal thrust allocation, section 3.3.4: eq. (31), (50)-(52) on our simplex.
 
 Torque map. Column j of B is r_j × d_j (nozzle position from the centre of mass ×
-unit force direction, body axes), so any nozzle layout in cfg.rcs.nozzles works.
-For FALCO-4 this is exactly eq. (31): B = [[−f, f, −f, f], [−h, 0, h, 0], [0, −h, 0, h]].
+unit force direction, body axes; gnc/rcs_geometry.py), so any nozzle layout in
+cfg.rcs.nozzles works. For FALCO-4 this is exactly eq. (31):
+B = [[−f, f, −f, f], [−h, 0, h, 0], [0, −h, 0, h]].
 
 Roll re-mapping, eq. (50)-(51), with erratum 1 (pitch row −R1 Cφ + R2 Sφ + R3 Cφ − R4 Sφ).
 The controllers' demand τ = (τx, τy, τz) is not in body axes: its pitch and yaw parts
@@ -13,9 +14,9 @@ generalised torque W_ηᵀ(q) τ_B of eq. (30) at θ = 0. We impose it as B R = 
 can warm-start).
 
 Problem solved, eq. (52) with erratum 2 (objective R1 + R2 + R3 + R4):
-- without r_max: min Σ R s.t. B R = R_φᵀ τ, R ≥ 0 (exact minimum-total thrust);
-- with r_max, demand attainable: the same within 0 ≤ R ≤ r_max;
-- with r_max, not attainable: keep the pitch/yaw direction and scale it to the
+- without bounds: min Σ R s.t. B R = R_φᵀ τ, R ≥ 0 (exact minimum-total thrust);
+- with bounds, demand attainable: the same within 0 ≤ R_j ≤ r_max_j;
+- with bounds, not attainable: keep the pitch/yaw direction and scale it to the
   largest attainable fraction s*, with the roll torque anywhere between 0 and its
   demand (LP A: max s); then, at s*, the largest fraction t* of the roll demand
   (LP B: max t); then the minimum total thrust giving (t* τx, s* τy, s* τz) (LP C).
@@ -25,8 +26,17 @@ basis (no pivot when it is still optimal), then a cold min-total LP; if that is
 infeasible, or the last cycle was saturated, LPs A-B-C (each warm-started; they also
 settle the attainable case: s* = t* = 1 and LP C is then the min-total LP).
 
-A NaN or inf demand, roll or bound gives all-zero thrusts and INVALID_INPUT; a solver
-failure (not expected) gives zeros and SOLVER_FAILED. allocate() never raises.
+Bounds. R_max comes from cfg.rcs.max_thrust_n (eq. 5, 48). It need not stay fixed: a
+choked nozzle's thrust is proportional to its upstream pressure (eq. 1-5: ṁ ∝ p1,
+U2 fixed by T), so a caller that measures the supply pressure lowers every nozzle's
+upper bound each cycle with set_bounds(). The warm start stays exact when the bounds
+move: a remembered basis is accepted only after its primal values are recomputed and
+checked against this cycle's bounds (its reduced costs do not depend on them).
+
+A NaN or inf demand or roll gives all-zero thrusts and INVALID_INPUT, and so does a bad
+bound set through the r_max property (set_bounds refuses one instead, keeping the last
+good bounds); a solver failure (not expected) gives zeros and SOLVER_FAILED.
+allocate() and set_bounds() never raise.
 """
 from __future__ import annotations
 
@@ -36,17 +46,23 @@ from typing import Optional
 
 import numpy as np
 
+from falco_fsw.gnc.rcs_geometry import torque_matrix
 from falco_fsw.gnc.simplex import WarmStart, solve_lp_lists, warm_only
 
 __all__ = ["AllocStatus", "ThrustAllocator", "closed_form_allocate", "falco4_B", "roll_rotation"]
 
 _ONE_TOL = 1e-12      # s*, t* this close to 1 count as the full demand
+_FROM_CONFIG = object()   # from_config's r_max default: cfg.rcs.max_thrust_n
+_isfinite = math.isfinite
 
 
 class AllocStatus(enum.IntFlag):
+    """ThrustAllocator.last_status. Test members by name (``st & AllocStatus.SATURATED``):
+    the values are an implementation detail. SATURATED thrusts are a real allocation
+    (fly them); with INVALID_INPUT or SOLVER_FAILED the thrusts are zeros."""
     OK = 0
-    SATURATED = 1          # demand not attainable within r_max: scaled as described above
-    INVALID_INPUT = 2      # NaN/inf demand, roll or bound: zero thrust
+    SATURATED = 1          # demand not attainable within the bounds: scaled as described above
+    INVALID_INPUT = 2      # NaN/inf demand or roll, or a bad r_max: zero thrust
     SOLVER_FAILED = 4      # the LP did not reach an optimum (not expected): zero thrust
 
 
@@ -70,7 +86,8 @@ class ThrustAllocator:
     """Thrusts (N, one per nozzle) for a torque demand (N·m) at a roll angle (rad)."""
 
     def __init__(self, f: float, h: float, r_max: Optional[float] = None):
-        """The FALCO-4 four-nozzle layout of eq. (31), roll arm f and nozzle arm h in m."""
+        """The FALCO-4 four-nozzle layout of eq. (31), roll arm f and nozzle arm h in m;
+        r_max (N, every nozzle) None = unbounded thrust."""
         self._setup(falco4_B(float(f), float(h)), r_max)
 
     @classmethod
@@ -80,10 +97,14 @@ class ThrustAllocator:
         return self
 
     @classmethod
-    def from_config(cls, cfg, r_max: Optional[float] = None) -> "ThrustAllocator":
-        """B from cfg.rcs.nozzles (position × direction); r_max None = unbounded thrust."""
-        cols = [np.cross(nz.position_m, nz.direction) for nz in cfg.rcs.nozzles]
-        return cls.from_matrix(np.column_stack(cols), r_max)
+    def from_config(cls, cfg, r_max=_FROM_CONFIG) -> "ThrustAllocator":
+        """B from cfg.rcs.nozzles (eq. 31: position × direction), every nozzle bounded by
+        R_max = cfg.rcs.max_thrust_n (eq. 5, 48).
+
+        r_max, when given, replaces the configured bound: a number (N), or None for
+        unbounded thrust (the plain eq. 52, as tests and benchmarks compare it)."""
+        bound = cfg.rcs.max_thrust_n if r_max is _FROM_CONFIG else r_max
+        return cls.from_matrix(torque_matrix(cfg.rcs.nozzles), bound)
 
     def _setup(self, B: np.ndarray, r_max: Optional[float]) -> None:
         if B.ndim != 2 or B.shape[0] != 3 or B.shape[1] < 3 or not np.all(np.isfinite(B)):
@@ -97,19 +118,79 @@ class ThrustAllocator:
         self._warm_min = WarmStart()
         self._warm_a = WarmStart()
         self._warm_b = WarmStart()
-        self.r_max = r_max
+        # Per-nozzle upper bounds, one list for the life of the allocator: set_bounds
+        # writes into it, the LPs read it (no list built per cycle for LP C).
+        self._ub = [math.inf] * self.n
+        self._bounds_ok = True
+        if r_max is not None and not self.set_bounds(r_max):
+            raise ValueError(f"r_max must be None, or finite and >= 0 N (one number or one per nozzle), "
+                             f"got {r_max!r}")
         self.last_status = AllocStatus.OK
         self.last_scale = (1.0, 1.0)     # (s*, t*): pitch/yaw and roll fractions delivered
 
     @property
+    def bounds(self) -> tuple:
+        """The upper bound of each nozzle's thrust (N); inf = unbounded."""
+        return tuple(self._ub)
+
+    @property
     def r_max(self) -> Optional[float]:
-        return self._r_max
+        """The largest nozzle bound (N), None when unbounded; NaN after a bad r_max."""
+        if not self._bounds_ok:
+            return math.nan
+        top = max(self._ub)
+        return None if top == math.inf else top
 
     @r_max.setter
     def r_max(self, value: Optional[float]) -> None:
-        """Settable every cycle (the supply pressure falls); NaN makes allocate() flag INVALID_INPUT."""
-        self._r_max = None if value is None else float(value)
-        self._ub = [math.inf if value is None else float(value)] * self.n
+        """One bound for every nozzle; None = unbounded. A NaN, infinite or negative value
+        makes allocate() flag INVALID_INPUT (zero thrust) until valid bounds are set.
+        Prefer set_bounds() in the cycle: it refuses a bad value and keeps the last good one."""
+        if value is None:
+            ub = self._ub
+            for j in range(self.n):
+                ub[j] = math.inf
+            self._bounds_ok = True
+        elif not self.set_bounds(value):
+            self._bounds_ok = False
+
+    def set_bounds(self, r_max_per_nozzle) -> bool:
+        """Upper bound of every nozzle's thrust for the next allocate() calls, in N.
+
+        A number (the same for every nozzle) or one number per nozzle. Meant to be
+        called every cycle by a caller that knows the supply pressure: a choked nozzle's
+        thrust is proportional to its upstream pressure (eq. 1-5), so R_max falls as the
+        cartridge empties. Every value must be finite and >= 0 (0: that valve gives
+        nothing). Anything else — NaN, inf, negative, wrong length, not numbers — is
+        refused: returns False and the previous bounds stay in force. Never raises.
+        Returns True when the new bounds are in force."""
+        x = r_max_per_nozzle
+        if type(x) is float:                  # the per-cycle scalar: checked and written, no list built
+            if not (_isfinite(x) and x >= 0.0):
+                return False
+            ub = self._ub
+            for j in range(self.n):
+                ub[j] = x
+            self._bounds_ok = True
+            return True
+        try:
+            if type(x) is bool or isinstance(x, (str, bytes)):
+                return False
+            if isinstance(x, np.ndarray):
+                x = x.tolist()                 # floats (a 0-d array gives one float)
+            if not hasattr(x, "__len__"):      # an int, a numpy scalar: the same bound everywhere
+                return self.set_bounds(float(x))
+            if len(x) != self.n:
+                return False
+            new = [float(v) for v in x]
+        except (TypeError, ValueError, OverflowError):
+            return False
+        for v in new:
+            if not (_isfinite(v) and v >= 0.0):
+                return False
+        self._ub[:] = new
+        self._bounds_ok = True
+        return True
 
     def torque(self, thrusts, roll: float) -> np.ndarray:
         """The demand-frame torque (eq. 50) these thrusts make at this roll angle."""
@@ -126,8 +207,8 @@ class ThrustAllocator:
             ok = len(tau) == 3
         except (TypeError, ValueError, IndexError):
             ok = False
-        if not ok or not all(math.isfinite(v) for v in (tx, ty, tz, roll)) or not (
-                self._r_max is None or (math.isfinite(self._r_max) and self._r_max >= 0.0)):
+        if not (ok and self._bounds_ok and _isfinite(tx) and _isfinite(ty) and _isfinite(tz)
+                and _isfinite(roll)):
             self.last_status = AllocStatus.INVALID_INPUT
             self.last_scale = (0.0, 0.0)
             return np.zeros(self.n)

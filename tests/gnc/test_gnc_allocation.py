@@ -17,8 +17,10 @@ RMAX = CFG.rcs.max_thrust_n
 
 
 def highs_min_total(Bphi, tau, ub):
+    """ub: None (unbounded), one bound for every nozzle, or one per nozzle."""
     n = Bphi.shape[1]
-    res = linprog(np.ones(n), A_eq=Bphi, b_eq=tau, bounds=[(0, ub)] * n, method="highs")
+    ubs = [ub] * n if ub is None or np.ndim(ub) == 0 else [float(u) for u in ub]
+    res = linprog(np.ones(n), A_eq=Bphi, b_eq=tau, bounds=[(0, u) for u in ubs], method="highs")
     return res
 
 
@@ -244,3 +246,140 @@ def test_allocate_never_raises_and_stays_in_bounds(tx, ty, tz, roll):
     assert bool(al.last_status & AllocStatus.INVALID_INPUT) == (not finite)
     if not finite:
         assert not x.any()
+
+
+# ---------------------------------------------------------------- bounds from the config and per cycle
+
+def highs_scales(B, tau, phi, ub):
+    """s*, t* of LPs A and B (see allocation.py) by HiGHS, per-nozzle bounds ub."""
+    n = B.shape[1]
+    tb = roll_rotation(phi).T @ tau
+    p, r = np.array([0.0, tb[1], tb[2]]), np.array([tb[0], 0.0, 0.0])
+    bnds = [(0, u) for u in ub] + [(0, 1)]
+    A = linprog(np.r_[np.zeros(n), -1, 0], A_eq=np.c_[B, -p, -r], b_eq=np.zeros(3), bounds=bnds + [(0, 1)],
+                method="highs")
+    s = -A.fun
+    Bl = linprog(np.r_[np.zeros(n), -1], A_eq=np.c_[B, -r], b_eq=s * p, bounds=bnds, method="highs")
+    return s, -Bl.fun
+
+
+def test_from_config_bounds_every_nozzle_by_max_thrust_n():
+    import dataclasses
+    al = ThrustAllocator.from_config(CFG)
+    assert al.bounds == (RMAX,) * 4 and al.r_max == RMAX
+    big = [0.0, 0.5, 0.0]                              # 1.3 N·m of pitch: far beyond h·R_max
+    assert al.allocate(big, 0.0).max() == pytest.approx(RMAX, abs=1e-12)
+    assert al.last_status == AllocStatus.SATURATED
+    weak = dataclasses.replace(CFG, rcs=dataclasses.replace(CFG.rcs, max_thrust_n=0.2))
+    al = ThrustAllocator.from_config(weak)
+    assert al.bounds == (0.2,) * 4
+    assert al.allocate(big, 0.0).max() == pytest.approx(0.2, abs=1e-12)
+    # the override keyword still works: a number replaces the config's, None is unbounded
+    assert ThrustAllocator.from_config(weak, r_max=RMAX).bounds == (RMAX,) * 4
+    free = ThrustAllocator.from_config(weak, r_max=None)
+    assert free.r_max is None and free.bounds == (math.inf,) * 4
+    x = free.allocate(big, 0.0)
+    assert free.last_status == AllocStatus.OK
+    np.testing.assert_allclose(free.torque(x, 0.0), big, atol=1e-12)
+
+
+def test_lowered_bounds_same_optimum_as_highs_and_a_fresh_allocator():
+    """Allocate, lower the bounds, allocate again: the warm start must not carry a basis
+    or a bound over from the old bounds."""
+    h = H
+    tau = np.array([0.0, 0.3 * h, 0.0])                # R3 = 0.3, R2 = R4 = 0.15, R1 = 0 (eq. 31)
+    al = ThrustAllocator(F, H, r_max=RMAX)
+    np.testing.assert_allclose(al.allocate(tau, 0.0), [0.0, 0.15, 0.3, 0.15], atol=1e-12)
+    cases = [(0.32, AllocStatus.OK, (1.0, 1.0)),                      # still inside: the same vertex
+             (0.25, AllocStatus.SATURATED, (0.25 / 0.3, 1.0)),        # R3 at its bound
+             ([0.36, 0.10, 0.36, 0.36], AllocStatus.SATURATED, (2 / 3, 1.0)),   # R2 <= 0.1: s = 0.1 / 0.15
+             ([0.36, 0.36, 0.36, 0.36], AllocStatus.OK, (1.0, 1.0)),  # and back up
+             (0.0, AllocStatus.SATURATED, (0.0, 1.0))]                # the cartridge is empty (no roll asked)
+    for bound, status, scales in cases:
+        hits = al._warm_min.hits
+        assert al.set_bounds(bound)
+        ub = np.broadcast_to(np.asarray(bound, float), (4,))
+        x = al.allocate(tau, 0.0)
+        assert al.last_status == status, bound
+        assert al.last_scale == pytest.approx(scales, abs=1e-12)
+        assert x.min() >= 0.0 and np.all(x <= ub)
+        fresh = ThrustAllocator(F, H, r_max=bound)
+        np.testing.assert_allclose(x, fresh.allocate(tau, 0.0), atol=1e-9)
+        assert fresh.last_status == status
+        ref = highs_min_total(al.B, tau, ub)
+        if status == AllocStatus.OK:
+            assert x.sum() == pytest.approx(ref.fun, abs=1e-9)
+        else:
+            assert ref.status == 2
+            assert al.last_scale == pytest.approx(highs_scales(al.B, tau, 0.0, ub), abs=1e-9)
+        if bound == 0.32:
+            assert al._warm_min.hits == hits + 1         # the remembered basis, re-checked, was kept
+
+
+def test_bounds_changing_every_cycle_match_highs_and_fresh_allocators():
+    rng = np.random.default_rng(9)
+    al = ThrustAllocator(F, H, r_max=RMAX)
+    counts = {AllocStatus.OK: 0, AllocStatus.SATURATED: 0}
+    for k in range(1200):
+        # the supply pressure falls (eq. 1-5: thrust ∝ pressure), each valve a little differently
+        ub = RMAX * math.exp(-k / 600) * rng.uniform(0.6, 1.0, 4)
+        if k % 3 == 0:
+            ub = float(ub[0])                          # and sometimes one bound for all
+        assert al.set_bounds(ub)
+        ubv = np.broadcast_to(np.asarray(ub, float), (4,))
+        tau = np.array([3e-4 * math.sin(k / 40), 0.07 * math.sin(k / 25), 0.06 * math.cos(k / 33)])
+        tau += rng.normal(size=3) * [1e-5, 2e-3, 2e-3]
+        phi = 0.013 * k
+        x = al.allocate(tau, phi)
+        counts[al.last_status] += 1
+        assert x.min() >= 0.0 and np.all(x <= ubv)
+        fresh = ThrustAllocator(F, H, r_max=ub)
+        y = fresh.allocate(tau, phi)
+        assert fresh.last_status == al.last_status
+        np.testing.assert_allclose(x, y, atol=1e-9)          # the 4-nozzle optimum is unique
+        ref = highs_min_total(roll_rotation(phi) @ al.B, tau, ubv)
+        if al.last_status == AllocStatus.OK:
+            assert ref.status == 0 and x.sum() == pytest.approx(ref.fun, abs=1e-9)
+            np.testing.assert_allclose(al.torque(x, phi), tau, atol=1e-9)
+        else:
+            assert ref.status == 2
+            assert al.last_scale == pytest.approx(highs_scales(al.B, tau, phi, ubv), abs=1e-8)
+    assert counts[AllocStatus.OK] > 200 and counts[AllocStatus.SATURATED] > 200
+    assert al._warm_min.hits > 300                   # the warm start is used while the bounds move
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -0.1, -math.inf, [0.1, 0.2, 0.3], [0.1, 0.2, math.nan, 0.1],
+                                 np.array([0.1, -1e-9, 0.1, 0.1]), "0.3", None, True, [[0.1]] * 4,
+                                 np.full((2, 2), 0.1), 10 ** 400, object()],
+                         ids=lambda v: repr(v)[:24])
+def test_set_bounds_refuses_bad_values_and_keeps_the_last_good_ones(bad):
+    al = ThrustAllocator(F, H, r_max=RMAX)
+    assert al.set_bounds([0.3, 0.2, 0.3, 0.2])
+    before = al.allocate([1e-4, 0.05, -0.02], 0.2)
+    assert al.set_bounds(bad) is False
+    assert al.bounds == (0.3, 0.2, 0.3, 0.2)
+    np.testing.assert_allclose(al.allocate([1e-4, 0.05, -0.02], 0.2), before, rtol=0, atol=1e-15)
+    assert al.last_status == AllocStatus.OK
+
+
+def test_set_bounds_takes_numbers_of_any_kind():
+    al = ThrustAllocator(F, H)
+    for ok, expect in ((0.2, (0.2,) * 4), (1, (1.0,) * 4), (np.float32(0.25), (float(np.float32(0.25)),) * 4),
+                       (np.array(0.3), (0.3,) * 4), ((0.1, 0.2, 0.3, 0.4), (0.1, 0.2, 0.3, 0.4)),
+                       (np.array([0.4, 0.3, 0.2, 0.0]), (0.4, 0.3, 0.2, 0.0))):
+        assert al.set_bounds(ok) is True
+        assert al.bounds == expect
+    with pytest.raises(ValueError, match="r_max"):
+        ThrustAllocator(F, H, r_max=math.nan)         # at set-up a bad bound is an error, not a flag
+
+
+def test_status_members_by_name():
+    assert [m.name for m in AllocStatus] == ["SATURATED", "INVALID_INPUT", "SOLVER_FAILED"]
+    assert AllocStatus.OK == 0 and not AllocStatus.OK
+    al = ThrustAllocator(F, H, r_max=RMAX)
+    al.allocate([0.0, 0.01, 0.0], 0.0)
+    assert al.last_status is AllocStatus.OK
+    al.allocate([0.0, 1.0, 0.0], 0.0)
+    assert al.last_status is AllocStatus.SATURATED and al.last_status.name == "SATURATED"
+    al.allocate([0.0, math.nan, 0.0], 0.0)
+    assert al.last_status is AllocStatus.INVALID_INPUT
