@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from falco_fsw.gnc.allocation import AllocStatus
 from falco_fsw.messages import AttitudeEstimate, ImuSample
 
 __all__ = ["ControlCycle", "CycleRecord", "rcs_window_open",
@@ -56,6 +57,13 @@ class CycleRecord:
     imu_flags: int
     flags: int
 
+
+# The allocator's status by name, as plain ints: an IntFlag operation builds an enum
+# member on every call, and this runs every cycle. SATURATED thrusts are flown; any
+# other flag (INVALID_INPUT, SOLVER_FAILED, or one added later) means zero thrust:
+# treat it as a refusal, so the valves shut.
+_ALLOC_SATURATED = int(AllocStatus.SATURATED)
+_ALLOC_REFUSED = ~_ALLOC_SATURATED
 
 _ndarray = np.ndarray
 _isfinite = math.isfinite
@@ -155,9 +163,9 @@ class ControlCycle:
                 else:
                     thrusts = self.allocator.allocate(tau, float(q[0]))
                     st = int(self.allocator.last_status)
-                    if st & 1:
+                    if st & _ALLOC_SATURATED:
                         flags |= CYC_SATURATED
-                    if st & ~1:
+                    if st & _ALLOC_REFUSED:
                         flags |= CYC_ALLOC_INVALID
                     elif _all_finite(thrusts):
                         duties = self.curve.duty_for_thrust(thrusts)

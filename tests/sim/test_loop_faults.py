@@ -4,6 +4,7 @@ import pytest
 
 from falco_fsw.flight import cycle as cyc
 from falco_fsw.flight.executive import Executive
+from falco_fsw.gnc.allocation import AllocStatus
 from falco_fsw.messages import IMU_STALE, ImuSample
 from falco_fsw.sim.clock import SimClock
 from falco_fsw.sim.scenarios import _build_loop
@@ -123,3 +124,64 @@ def test_rcs_window_is_a_function_of_time_since_liftoff(cfg):
     assert not cyc.rcs_window_open(w.on_after_liftoff_s - 0.01, w)
     assert cyc.rcs_window_open(w.on_after_liftoff_s, w)
     assert not cyc.rcs_window_open(w.off_after_liftoff_s, w)
+
+
+def _allocator_window(loop, lo, hi, during):
+    """Call during(allocator) before each allocation whose estimate time is in [lo, hi),
+    and restore the configured bound after it (the estimate carries the cycle's time)."""
+    real_update = loop.controller.update
+    now = {"t": -1.0}
+
+    def update(est, dt):
+        now["t"] = est.t_s
+        return real_update(est, dt)
+    loop.controller.update = update
+    real_allocate = loop.allocator.allocate
+
+    def allocate(tau, roll):
+        if lo <= now["t"] < hi:
+            during(loop.allocator)
+        else:
+            loop.allocator.r_max = loop.cfg.rcs.max_thrust_n
+        return real_allocate(tau, roll)
+    loop.allocator.allocate = allocate
+
+
+def test_a_saturated_allocation_is_flown_and_flagged_by_name(cfg):
+    # the real allocator, its bounds lowered to 2 mN: every demand saturates (section 3.4:
+    # the thrust falls as the cartridge empties) and the scaled thrusts still go to the valves
+    loop, ex, rows = hover(cfg, lambda t: None, lambda lp: _allocator_window(
+        lp, 1.0, 1.5, lambda al: al.set_bounds(0.002)))
+    window = [(r, d) for r, d in rows if 1.0 <= r.t_s < 1.5]
+    assert window and all(r.flags & cyc.CYC_SATURATED and not r.flags & cyc.CYC_BAD_MASK for r, _ in window)
+    assert all(r.thrust_n.max() <= 0.002 + 1e-12 for r, _ in window)
+    assert any(r.duty_counts.any() for r, _ in window)
+    assert loop.faults == 0
+
+
+def test_an_invalid_bound_shuts_the_valves_and_the_loop_recovers(cfg):
+    loop, ex, rows = hover(cfg, lambda t: None, lambda lp: _allocator_window(
+        lp, 1.0, 1.2, lambda al: setattr(al, "r_max", float("nan"))))
+    bad = [(r, d) for r, d in rows if 1.0 <= r.t_s < 1.2]
+    assert bad and all(r.flags & cyc.CYC_ALLOC_INVALID and not r.flags & cyc.CYC_SATURATED
+                       and not d.any() and not r.thrust_n.any() for r, d in bad)
+    assert loop.faults == len(bad)
+    assert any(d.any() for r, d in rows if r.t_s > 1.3)
+
+
+@pytest.mark.parametrize("status", [s for s in AllocStatus if s not in (AllocStatus.OK, AllocStatus.SATURATED)])
+def test_every_other_allocator_status_means_no_thrust(cfg, status):
+    """Whatever the allocator reports besides OK and SATURATED (SOLVER_FAILED cannot be
+    provoked from outside), the cycle shuts the valves, even with thrusts in hand."""
+    def hook(loop):
+        real = loop.allocator.allocate
+
+        def allocate(tau, roll):
+            x = real(tau, roll)
+            loop.allocator.last_status = status | loop.allocator.last_status
+            return x
+        loop.allocator.allocate = allocate
+
+    loop, ex, rows = hover(cfg, lambda t: None, hook, until=1.0)
+    on = [(r, d) for r, d in rows if r.t_s >= 0.6]
+    assert on and all(r.flags & cyc.CYC_ALLOC_INVALID and not d.any() for r, d in on)
