@@ -28,11 +28,12 @@ __all__ = ["run", "demands"]
 def demands(n: int, cfg, seed: int = 2026):
     """n random (τ, roll): pitch/yaw up to 1.5× what the valves give (h·R_max), roll up
     to 1.5× 2fR_max, roll angle uniform on the circle."""
+    from falco_fsw.gnc.rcs_geometry import nozzle_geometry
     rng = np.random.default_rng(seed)
-    g = cfg.rcs.geometry
+    g = nozzle_geometry(cfg.rcs.nozzles)
     r = cfg.rcs.max_thrust_n
-    t_py = 1.5 * g.nozzle_arm_m * r
-    t_x = 1.5 * 2.0 * g.roll_arm_m * r
+    t_py = 1.5 * g.h_m * r
+    t_x = 1.5 * 2.0 * g.f_m * r
     tau = np.column_stack([rng.uniform(-t_x, t_x, n), rng.uniform(-t_py, t_py, n),
                            rng.uniform(-t_py, t_py, n)])
     roll = rng.uniform(-math.pi, math.pi, n)
@@ -53,12 +54,13 @@ def _time_calls(fn, probs):
 def run(quick: bool = False) -> dict:
     from falco_fsw.config import load
     from falco_fsw.gnc.allocation import ThrustAllocator, closed_form_allocate
+    from falco_fsw.gnc.rcs_geometry import nozzle_geometry
     from falco_fsw.gnc.simplex import solve_lp
     cfg = load()
     n = 300 if quick else 10_000
     probs = demands(n, cfg)
-    g = cfg.rcs.geometry
-    f, h = g.roll_arm_m, g.nozzle_arm_m
+    g = nozzle_geometry(cfg.rcs.nozzles)          # the closed form needs eq. (31)'s f and h
+    f, h = g.f_m, g.h_m
     alloc = ThrustAllocator.from_config(cfg, r_max=None)     # unbounded: eq. (52) as linprog gets it
     B = alloc.B
     Bl = B.tolist()

@@ -73,13 +73,12 @@ environment:
     rail_azimuth_deg: 180.0
 
 rcs:
-  geometry:
-    roll_arm_m: 0.005             # f, figure 3
-    ring_radius_m: 0.0381         # r, figure 3
-    nozzle_arm_m: 0.37403         # h, 2015 flight data (notes)
   max_thrust_n: 0.36              # R_max, eq. (48); eq. (5) gives 0.3611
   # Position from the centre of mass and direction of the force on the vehicle, in
-  # body axes (x to the nose). These reproduce the B matrix of eq. (31) exactly.
+  # body axes (x to the nose): the one description of the layout. Figure 3's ring,
+  # r = 3.81 cm, each nozzle f = 5 mm off its radial line, h = 0.37403 m ahead of the
+  # centre of mass (2015 flight data, notes). B of eq. (31), f and h are derived from
+  # these (gnc/rcs_geometry.py) and reproduce eq. (31) exactly; `falco design` prints them.
   nozzles:
     - {name: R1, position_m: [0.37403, -0.005, -0.0381], direction: [0.0, 0.0, 1.0]}
     - {name: R2, position_m: [0.37403, 0.0381, 0.005], direction: [0.0, -1.0, 0.0]}

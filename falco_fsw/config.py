@@ -115,13 +115,6 @@ class Nozzle:
 
 
 @dataclass(frozen=True)
-class RcsGeometry:
-    roll_arm_m: float = spec(gt=0, le=1, unit="m", doc="f of figure 3")
-    ring_radius_m: float = spec(gt=0, le=1, unit="m", doc="r of figure 3")
-    nozzle_arm_m: float = spec(gt=0, le=5, unit="m", doc="h: centre of mass to the RCS ring")
-
-
-@dataclass(frozen=True)
 class ValveCurve:
     pwm_counts: tuple[float, ...] = spec(unit="counts", doc="increasing PWM duty, 10-bit")
     thrust_n: tuple[float, ...] = spec(unit="N", doc="measured thrust at each duty, non-decreasing")
@@ -156,9 +149,9 @@ class RcsWindow:
 
 @dataclass(frozen=True)
 class Rcs:
-    geometry: RcsGeometry = spec()
     max_thrust_n: float = spec(gt=0, le=100, unit="N", doc="R_max of one valve, eq. (5), (48)")
-    nozzles: tuple[Nozzle, ...] = spec()
+    nozzles: tuple[Nozzle, ...] = spec(doc="the RCS layout: B of eq. (31) and f, h of figure 3 are derived "
+                                           "from it (`falco design` prints them)")
     valve_curve: ValveCurve = spec()
     gas: Gas = spec()
     cartridge: Cartridge = spec()
@@ -470,6 +463,8 @@ def _build(tp, value, path: str, source: str):
         hints = typing.get_type_hints(tp)
         known = {f.name: f for f in dataclasses.fields(tp)}
         for key in value:
+            if _join(path, key) in _REMOVED_KEYS:
+                raise ConfigError(_join(path, key), value[key], _REMOVED_KEYS[_join(path, key)], source)
             if key not in known:
                 raise ConfigError(_join(path, key), value[key],
                                   f"no such key (known here: {', '.join(known)})", source)
@@ -514,6 +509,15 @@ def _build(tp, value, path: str, source: str):
             raise ConfigError(name, value, "a string", source)
         return value
     raise TypeError(f"unsupported schema type {tp!r} at {name}")
+
+
+# Keys that were part of the schema once: a file that still has one is refused with the
+# reason, not with a bare "no such key".
+_REMOVED_KEYS = {
+    "rcs.geometry": "no such key any more: the roll arm f and the pitch/yaw arm h of figure 3 (eq. 31, 48) "
+                    "are derived from rcs.nozzles (each nozzle's position × direction), so they cannot disagree "
+                    "with it; delete rcs.geometry (`falco design` prints the derived f and h)",
+}
 
 
 def _join(path: str, key) -> str:
@@ -601,19 +605,6 @@ def _check_cross_fields(cfg: Config, source: str) -> None:
         norm = math.sqrt(sum(c * c for c in nz.direction))
         if abs(norm - 1.0) > 1e-6:
             raise ConfigError(f"rcs.nozzles[{i}].direction", list(nz.direction), "a unit vector", source)
-
-    # rcs.geometry (f, h of figure 3: eq. 48's roll gain, `falco design`) and the nozzle
-    # list (the allocator's B, eq. 31) describe one layout: they must agree.
-    g = cfg.rcs.geometry
-    for i, nz in enumerate(cfg.rcs.nozzles):
-        (px, py, pz), (dx, dy, dz) = nz.position_m, nz.direction
-        roll_arm = abs(py * dz - pz * dy)
-        tilt_arm = math.hypot(pz * dx - px * dz, px * dy - py * dx)
-        for arm, key, name in ((roll_arm, "roll_arm_m", "roll"), (tilt_arm, "nozzle_arm_m", "pitch/yaw")):
-            if abs(arm - getattr(g, key)) > 0.01 * getattr(g, key):
-                raise ConfigError(f"rcs.nozzles[{i}].position_m", list(nz.position_m),
-                                  f"a position whose {name} moment arm ({arm:.6g} m) matches "
-                                  f"rcs.geometry.{key} ({getattr(g, key)} m) within 1 %", source)
 
     w = cfg.rcs.window
     if w.off_after_liftoff_s <= w.on_after_liftoff_s:

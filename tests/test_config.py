@@ -50,9 +50,7 @@ def test_default_loads_from_another_directory(tmp_path):
      "write e.g. 6.0e+5"),
     ("model: bno055", "model: bmi088", "imu.model", "one of"),
     ("[0.0, 0.359686, 0.0]", "[0.001, 0.359686, 0.0]", "vehicle.inertia_kgm2[0][1]", "symmetric"),
-    ("{name: R3, position_m: [0.37403, 0.005,", "{name: R3, position_m: [0.37403, 0.05,",
-     "rcs.nozzles[2].position_m", "rcs.geometry.roll_arm_m"),
-    ("nozzle_arm_m: 0.37403", "nozzle_arm_m: 0.30", "rcs.nozzles[0].position_m", "rcs.geometry.nozzle_arm_m"),
+    ("direction: [0.0, -1.0, 0.0]}", "direction: [0.0, -1.0, 0.1]}", "rcs.nozzles[1].direction", "unit vector"),
     ("off_after_liftoff_s: 8.0", "off_after_liftoff_s: 3.0", "rcs.window.off_after_liftoff_s", "after"),
     ("thrust_n: [0.00, 0.17,", "thrust_n: [0.00, 0.15, 0.12,", "rcs.valve_curve.thrust_n", ""),
 ])
@@ -62,6 +60,37 @@ def test_bad_values_name_key_value_and_expectation(old, new, key, expect):
         config.load_text(DEFAULT_TEXT.replace(old, new, 1))
     msg = str(info.value)
     assert key in msg and expect in msg
+
+
+# What config/falco4.yaml carried before f and h were derived from the nozzle list.
+OLD_GEOMETRY = """rcs:
+  geometry:
+    roll_arm_m: 0.005             # f, figure 3
+    ring_radius_m: 0.0381         # r, figure 3
+    nozzle_arm_m: 0.37403         # h, 2015 flight data (notes)
+"""
+
+
+def test_the_removed_rcs_geometry_key_is_refused_with_the_reason(tmp_path):
+    assert "  geometry:" not in DEFAULT_TEXT
+    old = DEFAULT_TEXT.replace("rcs:\n", OLD_GEOMETRY, 1)
+    with pytest.raises(ConfigError) as info:
+        config.load_text(old)
+    assert info.value.key_path == "rcs.geometry"
+    msg = str(info.value)
+    assert "derived from rcs.nozzles" in msg and "falco design" in msg and "no such key" in msg
+    path = tmp_path / "old.yaml"
+    path.write_text(old)
+    out = subprocess.run([sys.executable, "-m", "falco_fsw.cli", "check-config", str(path)],
+                         capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert out.returncode == 2 and "rcs.geometry" in out.stderr and "derived from rcs.nozzles" in out.stderr
+
+
+def test_a_moved_nozzle_is_a_new_layout_not_an_error():
+    # the old 1 % check against rcs.geometry refused this; now the arms follow the list
+    cfg = config.load_text(DEFAULT_TEXT.replace("{name: R3, position_m: [0.37403, 0.005,",
+                                                "{name: R3, position_m: [0.37403, 0.05,", 1))
+    assert cfg.rcs.nozzles[2].position_m == (0.37403, 0.05, 0.0381)
 
 
 def test_broken_yaml_names_the_line():

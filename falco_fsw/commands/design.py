@@ -39,6 +39,14 @@ def main(args) -> int:
     print(f"  sampled loop (eq. 45 on the zero-order-hold plant): crossover "
           f"{_fmt(rep['discrete_crossover_rad_s'])} rad/s, phase margin {_fmt(rep['discrete_phase_margin_deg'])} deg, "
           f"gain margin {_db(rep['discrete_gain_margin_db'])}")
+    if rep["roll_arm_f_m"] is not None and rep["pitch_yaw_arm_h_m"] is not None:
+        print(f"Nozzles (figure 3, eq. 31, from rcs.nozzles): roll arm f = {rep['roll_arm_f_m']:.6g} m, "
+              f"pitch/yaw arm h = {rep['pitch_yaw_arm_h_m']:.6g} m")
+    else:
+        arms = ", ".join(f"{f:.4g}/{h:.4g}" for f, h in zip(rep["nozzle_roll_arms_m"], rep["nozzle_pitch_yaw_arms_m"]))
+        print(f"Nozzles (from rcs.nozzles): no single f and h (not the figure-3 ring); roll/pitch-yaw arm "
+              f"per nozzle, m: {arms}")
+    print(f"  max roll torque (eq. 48) {rep['max_roll_torque_nm']:.6g} N·m at R_max = {rep['max_thrust_n']:g} N")
     print(f"Roll rate P (eq. 48): K_r = {rep['roll_gain']:.6g} N·m·s/rad "
           f"(configured {rep['roll_gain_config']:.6g}); crossover {_fmt(rep['roll_crossover_rad_s'])} rad/s, "
           f"phase margin {_fmt(rep['roll_phase_margin_deg'])} deg, gain margin "

@@ -10,7 +10,8 @@ roll_b = 1/Jxx, pitch_a0 = C1/Jyy, pitch_a1 = C2/Jyy, pitch_b = 1/Jyy.
 
 design_report(): the loop K_p(s) G_p(s) of eq. (41) and (44) with the configured
 gains (on the torque, erratum 4): gain crossover, phase margin, gain margin
-(None when the phase never reaches −180°, as here), the roll gain of eq. (48), and
+(None when the phase never reaches −180°, as here), the roll gain of eq. (48) with
+the nozzle arms f and h derived from cfg.rcs.nozzles (gnc/rcs_geometry.py), and
 the discrete PD of eq. (45) at the loop rate — its coefficients and the margins of
 the sampled loop (eq. 45 on the zero-order-hold plant, no extra delay). Margins: a
 fine logarithmic frequency grid, then bisection on each bracketed crossing (plain
@@ -23,6 +24,7 @@ import math
 import numpy as np
 
 from falco_fsw.gnc.model import aero_matrices
+from falco_fsw.gnc.rcs_geometry import nozzle_geometry
 
 __all__ = ["linearize", "design_report", "loop_margins", "frequency_margins", "discrete_pd_margins",
            "zoh_second_order", "roll_gain_eq48"]
@@ -161,14 +163,18 @@ def discrete_pd_margins(a0: float, a1: float, b: float, K: float, Td: float, Ts:
     return m
 
 
-def roll_gain_eq48(cfg) -> float:
-    """K = max τx / max ω_φ with max τx = 2 f R_max, eq. (48)."""
-    return (2.0 * cfg.rcs.geometry.roll_arm_m * cfg.rcs.max_thrust_n
+def roll_gain_eq48(cfg, geometry=None) -> float:
+    """K = max τx / max ω_φ, eq. (48). max τx is the largest pure roll torque the nozzles
+    make with every valve at most R_max: 2 f R_max on the figure-3 ring, as the paper
+    writes it, and the same LP for any other layout (gnc/rcs_geometry.py)."""
+    geo = nozzle_geometry(cfg.rcs.nozzles) if geometry is None else geometry
+    return (geo.max_roll_torque_nm(cfg.rcs.max_thrust_n)
             / math.radians(cfg.control.roll.saturation_rate_dps))
 
 
 def design_report(cfg, C1: float = 0.5, C2: float = 0.1) -> dict:
     lin = linearize(cfg, C1, C2)
+    geo = nozzle_geometry(cfg.rcs.nozzles)
     K = cfg.control.pitch_yaw.kp_nm_per_rad
     Td = cfg.control.pitch_yaw.kd_nms_per_rad
     a0, a1, b = lin["pitch_a0"], lin["pitch_a1"], lin["pitch_b"]
@@ -185,7 +191,13 @@ def design_report(cfg, C1: float = 0.5, C2: float = 0.1) -> dict:
         "pitch_kp_nm_per_rad": K, "pitch_kd_nms_per_rad": Td,
         "crossover_rad_s": m["crossover_rad_s"], "phase_margin_deg": m["phase_margin_deg"],
         "gain_margin_db": m["gain_margin_db"],
-        "roll_gain": roll_gain_eq48(cfg), "roll_gain_config": kr_cfg,
+        # figure 3 / eq. (31) from the nozzle list: f and h are None when the nozzles do
+        # not share one roll arm and one pitch/yaw arm (then only the per-nozzle arms apply)
+        "roll_arm_f_m": geo.f_m, "pitch_yaw_arm_h_m": geo.h_m,
+        "nozzle_roll_arms_m": list(geo.roll_arms_m), "nozzle_pitch_yaw_arms_m": list(geo.pitch_yaw_arms_m),
+        "max_thrust_n": cfg.rcs.max_thrust_n,
+        "max_roll_torque_nm": geo.max_roll_torque_nm(cfg.rcs.max_thrust_n),
+        "roll_gain": roll_gain_eq48(cfg, geo), "roll_gain_config": kr_cfg,
         "roll_crossover_rad_s": roll["crossover_rad_s"], "roll_phase_margin_deg": roll["phase_margin_deg"],
         "roll_gain_margin_db": roll["gain_margin_db"],
         # eq. (45): u_k = b0 e_k + b1 e_{k-1}, backward Euler at T_s

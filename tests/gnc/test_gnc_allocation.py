@@ -11,8 +11,8 @@ from falco_fsw.gnc.allocation import (AllocStatus, ThrustAllocator, closed_form_
 from falco_fsw.gnc.model import W_eta
 
 CFG = config.load()
-F = CFG.rcs.geometry.roll_arm_m
-H = CFG.rcs.geometry.nozzle_arm_m
+F = 0.005          # f, figure 3 (the paper's value; the config's nozzle list must reproduce it)
+H = 0.37403        # h, paper-notes (2015 flight data)
 RMAX = CFG.rcs.max_thrust_n
 
 

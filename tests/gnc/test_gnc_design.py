@@ -12,6 +12,7 @@ import pytest
 from falco_fsw import config
 from falco_fsw.gnc import model
 from falco_fsw.gnc.design import design_report, linearize, loop_margins
+from falco_fsw.gnc.rcs_geometry import nozzle_geometry
 
 ROOT = Path(__file__).resolve().parents[2]
 CFG = config.load()
@@ -55,7 +56,7 @@ def test_config_roll_gain_is_eq_48():
 
 
 def test_flight_code_gains_of_erratum_4():
-    h = CFG.rcs.geometry.nozzle_arm_m
+    h = nozzle_geometry(CFG.rcs.nozzles).h_m          # F = τ/h of eq. (51)
     py = dataclasses.replace(CFG.control.pitch_yaw, kp_nm_per_rad=5 * h, kd_nms_per_rad=3 * h)
     cfg = dataclasses.replace(CFG, control=dataclasses.replace(CFG.control, pitch_yaw=py))
     rep = design_report(cfg)
@@ -132,3 +133,13 @@ def test_sampled_loop_margins_against_scipy_and_the_continuous_limit():
     assert m["gain_margin_db"] == pytest.approx(-20 * np.log10(np.abs(L[np.argmin(np.abs(np.angle(-L)))])), abs=0.05)
     fine = discrete_pd_margins(a0, a1, b, K, Td, 1e-4)
     assert fine["phase_margin_deg"] == pytest.approx(80.97, abs=0.1)
+
+
+def test_cli_prints_f_and_h_derived_from_the_nozzles():
+    rep = json.loads(run_cli("--json"))
+    assert rep["roll_arm_f_m"] == pytest.approx(0.005, rel=1e-12)       # figure 3
+    assert rep["pitch_yaw_arm_h_m"] == pytest.approx(0.37403, rel=1e-12)  # paper-notes
+    assert rep["nozzle_roll_arms_m"] == pytest.approx([0.005] * 4)
+    assert rep["max_roll_torque_nm"] == pytest.approx(2 * 0.005 * 0.36, rel=1e-12)   # eq. (48)
+    text = run_cli()
+    assert "roll arm f = 0.005 m" in text and "pitch/yaw arm h = 0.37403 m" in text

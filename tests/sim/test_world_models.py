@@ -13,8 +13,8 @@ from falco_fsw.sim.world import World, nozzle_matrices
 
 def test_nozzle_geometry_is_eq_31(cfg):
     _, B = nozzle_matrices(cfg.rcs.nozzles)
-    g = cfg.rcs.geometry
-    assert np.allclose(B, falco4_B(g.roll_arm_m, g.nozzle_arm_m), atol=1e-12)
+    # f = 5 mm (figure 3), h = 0.37403 m (paper-notes): the layout the nozzle list describes
+    assert np.allclose(B, falco4_B(0.005, 0.37403), atol=1e-12)
 
 
 def test_duties_become_force_and_torque_scaled_by_the_supply(cfg):
