@@ -26,6 +26,15 @@ import yaml
 __all__ = ["ConfigError", "Config", "load", "load_text", "default_path"]
 
 
+# Keys that once existed, and where their job went: a file that still has one gets this
+# instead of a bare "no such key".
+RETIRED_KEYS = {
+    "rcs.geometry": "retired: the roll arm f and the pitch/yaw arm h of figure 3 (eq. 31, 48) are derived "
+                    "from rcs.nozzles (each nozzle's position × direction), so they cannot disagree with it; "
+                    "`falco design` prints the derived f and h. Delete the key.",
+}
+
+
 class ConfigError(ValueError):
     """A configuration value is missing, unknown, of the wrong type or out of range."""
 
@@ -463,10 +472,10 @@ def _build(tp, value, path: str, source: str):
         hints = typing.get_type_hints(tp)
         known = {f.name: f for f in dataclasses.fields(tp)}
         for key in value:
-            if _join(path, key) in _REMOVED_KEYS:
-                raise ConfigError(_join(path, key), value[key], _REMOVED_KEYS[_join(path, key)], source)
             if key not in known:
+                retired = RETIRED_KEYS.get(_join(path, key))
                 raise ConfigError(_join(path, key), value[key],
+                                  f"no such key: {retired}" if retired else
                                   f"no such key (known here: {', '.join(known)})", source)
         kwargs = {}
         for fname, f in known.items():
@@ -509,15 +518,6 @@ def _build(tp, value, path: str, source: str):
             raise ConfigError(name, value, "a string", source)
         return value
     raise TypeError(f"unsupported schema type {tp!r} at {name}")
-
-
-# Keys that were part of the schema once: a file that still has one is refused with the
-# reason, not with a bare "no such key".
-_REMOVED_KEYS = {
-    "rcs.geometry": "no such key any more: the roll arm f and the pitch/yaw arm h of figure 3 (eq. 31, 48) "
-                    "are derived from rcs.nozzles (each nozzle's position × direction), so they cannot disagree "
-                    "with it; delete rcs.geometry (`falco design` prints the derived f and h)",
-}
 
 
 def _join(path: str, key) -> str:
