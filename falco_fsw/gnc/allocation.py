@@ -27,9 +27,10 @@ infeasible, or the last cycle was saturated, LPs A-B-C (each warm-started; they 
 settle the attainable case: s* = t* = 1 and LP C is then the min-total LP).
 
 Bounds. R_max comes from cfg.rcs.max_thrust_n (eq. 5, 48). It need not stay fixed: a
-choked nozzle's thrust is proportional to its upstream pressure (eq. 1-5: ṁ ∝ p1,
-U2 fixed by T), so a caller that measures the supply pressure lowers every nozzle's
-upper bound each cycle with set_bounds(). The warm start stays exact when the bounds
+choked nozzle's thrust falls with its upstream pressure (eq. 1-5: the mass flow of
+eq. 4 is proportional to p1, the exit speed of eq. 3 changes only slowly with it), so
+a caller that measures the supply pressure (gnc/rcs.choked_nozzle gives the thrust)
+lowers every nozzle's upper bound each cycle with set_bounds(). The warm start stays exact when the bounds
 move: a remembered basis is accepted only after its primal values are recomputed and
 checked against this cycle's bounds (its reduced costs do not depend on them).
 
@@ -159,8 +160,8 @@ class ThrustAllocator:
 
         A number (the same for every nozzle) or one number per nozzle. Meant to be
         called every cycle by a caller that knows the supply pressure: a choked nozzle's
-        thrust is proportional to its upstream pressure (eq. 1-5), so R_max falls as the
-        cartridge empties. Every value must be finite and >= 0 (0: that valve gives
+        thrust falls with its upstream pressure (eq. 1-5; ṁ ∝ p1 by eq. 4), so R_max
+        falls as the cartridge empties. Every value must be finite and >= 0 (0: that valve gives
         nothing). Anything else — NaN, inf, negative, wrong length, not numbers — is
         refused: returns False and the previous bounds stay in force. Never raises.
         Returns True when the new bounds are in force."""

@@ -267,7 +267,7 @@ def test_from_config_bounds_every_nozzle_by_max_thrust_n():
     import dataclasses
     al = ThrustAllocator.from_config(CFG)
     assert al.bounds == (RMAX,) * 4 and al.r_max == RMAX
-    big = [0.0, 0.5, 0.0]                              # 1.3 N·m of pitch: far beyond h·R_max
+    big = [0.0, 0.5, 0.0]                              # 0.5 N·m of pitch: ~4× h·R_max
     assert al.allocate(big, 0.0).max() == pytest.approx(RMAX, abs=1e-12)
     assert al.last_status == AllocStatus.SATURATED
     weak = dataclasses.replace(CFG, rcs=dataclasses.replace(CFG.rcs, max_thrust_n=0.2))
@@ -286,8 +286,7 @@ def test_from_config_bounds_every_nozzle_by_max_thrust_n():
 def test_lowered_bounds_same_optimum_as_highs_and_a_fresh_allocator():
     """Allocate, lower the bounds, allocate again: the warm start must not carry a basis
     or a bound over from the old bounds."""
-    h = H
-    tau = np.array([0.0, 0.3 * h, 0.0])                # R3 = 0.3, R2 = R4 = 0.15, R1 = 0 (eq. 31)
+    tau = np.array([0.0, 0.3 * H, 0.0])                # R3 = 0.3, R2 = R4 = 0.15, R1 = 0 (eq. 31)
     al = ThrustAllocator(F, H, r_max=RMAX)
     np.testing.assert_allclose(al.allocate(tau, 0.0), [0.0, 0.15, 0.3, 0.15], atol=1e-12)
     cases = [(0.32, AllocStatus.OK, (1.0, 1.0)),                      # still inside: the same vertex
@@ -321,7 +320,7 @@ def test_bounds_changing_every_cycle_match_highs_and_fresh_allocators():
     al = ThrustAllocator(F, H, r_max=RMAX)
     counts = {AllocStatus.OK: 0, AllocStatus.SATURATED: 0}
     for k in range(1200):
-        # the supply pressure falls (eq. 1-5: thrust ∝ pressure), each valve a little differently
+        # the supply pressure falls (eq. 1-5: less thrust), each valve a little differently
         ub = RMAX * math.exp(-k / 600) * rng.uniform(0.6, 1.0, 4)
         if k % 3 == 0:
             ub = float(ub[0])                          # and sometimes one bound for all
