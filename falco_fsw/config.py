@@ -32,6 +32,9 @@ RETIRED_KEYS = {
     "imu.liftoff_accel_g": "retired: liftoff is the flight state machine's alone (flight.liftoff_source, "
                            "flight.liftoff_accel_mps2, flight.liftoff_samples); the IMU's pad alignment "
                            "freezes on its BOOST transition. Delete the key.",
+    "rcs.geometry": "retired: the roll arm f and the pitch/yaw arm h of figure 3 (eq. 31, 48) are derived "
+                    "from rcs.nozzles (each nozzle's position × direction), so they cannot disagree with it; "
+                    "`falco design` prints the derived f and h. Delete the key.",
 }
 
 
@@ -124,13 +127,6 @@ class Nozzle:
 
 
 @dataclass(frozen=True)
-class RcsGeometry:
-    roll_arm_m: float = spec(gt=0, le=1, unit="m", doc="f of figure 3")
-    ring_radius_m: float = spec(gt=0, le=1, unit="m", doc="r of figure 3")
-    nozzle_arm_m: float = spec(gt=0, le=5, unit="m", doc="h: centre of mass to the RCS ring")
-
-
-@dataclass(frozen=True)
 class ValveCurve:
     pwm_counts: tuple[float, ...] = spec(unit="counts", doc="increasing PWM duty, 10-bit")
     thrust_n: tuple[float, ...] = spec(unit="N", doc="measured thrust at each duty, non-decreasing")
@@ -165,9 +161,9 @@ class RcsWindow:
 
 @dataclass(frozen=True)
 class Rcs:
-    geometry: RcsGeometry = spec()
     max_thrust_n: float = spec(gt=0, le=100, unit="N", doc="R_max of one valve, eq. (5), (48)")
-    nozzles: tuple[Nozzle, ...] = spec()
+    nozzles: tuple[Nozzle, ...] = spec(doc="the RCS layout: B of eq. (31) and f, h of figure 3 are derived "
+                                           "from it (`falco design` prints them)")
     valve_curve: ValveCurve = spec()
     gas: Gas = spec()
     cartridge: Cartridge = spec()
@@ -609,19 +605,6 @@ def _check_cross_fields(cfg: Config, source: str) -> None:
         norm = math.sqrt(sum(c * c for c in nz.direction))
         if abs(norm - 1.0) > 1e-6:
             raise ConfigError(f"rcs.nozzles[{i}].direction", list(nz.direction), "a unit vector", source)
-
-    # rcs.geometry (f, h of figure 3: eq. 48's roll gain, `falco design`) and the nozzle
-    # list (the allocator's B, eq. 31) describe one layout: they must agree.
-    g = cfg.rcs.geometry
-    for i, nz in enumerate(cfg.rcs.nozzles):
-        (px, py, pz), (dx, dy, dz) = nz.position_m, nz.direction
-        roll_arm = abs(py * dz - pz * dy)
-        tilt_arm = math.hypot(pz * dx - px * dz, px * dy - py * dx)
-        for arm, key, name in ((roll_arm, "roll_arm_m", "roll"), (tilt_arm, "nozzle_arm_m", "pitch/yaw")):
-            if abs(arm - getattr(g, key)) > 0.01 * getattr(g, key):
-                raise ConfigError(f"rcs.nozzles[{i}].position_m", list(nz.position_m),
-                                  f"a position whose {name} moment arm ({arm:.6g} m) matches "
-                                  f"rcs.geometry.{key} ({getattr(g, key)} m) within 1 %", source)
 
     w = cfg.rcs.window
     if w.off_after_liftoff_s <= w.on_after_liftoff_s:

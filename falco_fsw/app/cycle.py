@@ -16,7 +16,7 @@ def build_cycle(cfg, imu: ImuPort, valves: ValvePort) -> ControlCycle:
     (eq. 50-52) -> valve curve -> valve port."""
     return ControlCycle(cfg, imu, valves, estimator=AttitudeEKF.from_config(cfg),
                         controller=AttitudeController.from_config(cfg),
-                        allocator=ThrustAllocator.from_config(cfg, r_max=cfg.rcs.max_thrust_n),
+                        allocator=ThrustAllocator.from_config(cfg),
                         valve_curve=ValveCurve.from_config(cfg.rcs.valve_curve))
 
 

@@ -61,21 +61,30 @@ def test_slow_cycles_are_counted_and_missed_deadlines_skipped():
 
 
 def test_an_exception_out_of_the_cycle_is_counted_not_raised():
-    class Valves:
-        shut_calls = 0
-
-        def shut(self):
-            Valves.shut_calls += 1
+    shuts = []
 
     class Broken:
-        valves = Valves()
-
         def step(self, t):
             raise RuntimeError("boom")
 
-    ex = Executive(SimClock(), 0.02, Broken())
+    ex = Executive(SimClock(), 0.02, Broken(), safe=lambda: shuts.append(1))
     assert ex.run(max_cycles=3) == 3
-    assert ex.cycle_faults == 3 and Valves.shut_calls == 3
+    assert ex.cycle_faults == 3 and len(shuts) == 3
+
+
+def test_an_exception_out_of_the_after_hook_is_counted_the_valves_shut_and_the_loop_goes_on():
+    shuts = []
+
+    class Cycle:
+        def step(self, t):
+            return t
+
+    def after(rec):
+        raise ValueError("a log row bug")
+
+    ex = Executive(SimClock(), 0.02, Cycle(), after_cycle=after, safe=lambda: shuts.append(1))
+    assert ex.run(max_cycles=4) == 4
+    assert ex.hook_faults == 4 and len(shuts) == 4
 
 
 def test_bad_period_is_refused():
@@ -91,22 +100,22 @@ def test_monotonic_clock_sleeps_to_absolute_deadlines():
     c.sleep_until(t0 - 1.0)             # a deadline in the past returns at once
 
 
-def test_a_failing_mode_hook_flies_the_cycle_with_valves_shut():
+def test_a_failing_mode_hook_shuts_the_valves_and_still_flies_the_cycle():
     clock = SimClock()
+    shut_at = []
 
     class Cycle:
-        rcs_enabled = True
         seen = []
 
         def step(self, t):
-            self.seen.append(self.rcs_enabled)
+            self.seen.append(t)
 
     def hook(t):
         if t >= 0.1:
             raise KeyError("state machine bug")
 
     cyc = Cycle()
-    ex = Executive(clock, 0.02, cyc, before_cycle=hook)
+    ex = Executive(clock, 0.02, cyc, before_cycle=hook, safe=lambda: shut_at.append(clock.now()))
     ex.run(until_s=0.2)
-    assert ex.hook_faults == 5 and ex.cycles == 10
-    assert cyc.seen[:5] == [True] * 5 and cyc.seen[5:] == [False] * 5
+    assert ex.hook_faults == 5 and ex.cycles == 10 and len(cyc.seen) == 10
+    assert shut_at == pytest.approx([0.1, 0.12, 0.14, 0.16, 0.18])
