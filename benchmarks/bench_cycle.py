@@ -62,9 +62,7 @@ def _fly(seed: int, *, stages: bool, max_cycles: int, rcs_from_s: float, rcs_to_
         chip = rig.imu_rig.chip
         chip_ns = []
         _wrap(chip, "encode", chip_ns)
-        adc_ns = []
-        if hasattr(c.valves, "_pressure"):     # LinkedValvePort feeds the emulator's ADC: sim work
-            _wrap(c.valves, "_pressure", adc_ns)
+        adc_ns: list = []                      # the emulator's ADC feed runs between cycles (SupplyAdc)
         if stages:
             _wrap(c.imu, "read", sink["imu_read"])
             _wrap(c.ekf, "predict", sink["ekf_predict"])
@@ -72,8 +70,7 @@ def _fly(seed: int, *, stages: bool, max_cycles: int, rcs_from_s: float, rcs_to_
             _wrap(c.controller, "update", sink["controller"])
             _wrap(c.allocator, "allocate", sink["allocation"])
             _wrap(c.curve, "duty_for_thrust", sink["valve_curve"])
-            # the ValveLink itself (LinkedValvePort adds the emulator's ADC feed: sim)
-            _wrap(getattr(c.valves, "link", c.valves), "command", sink["valve_write"])
+            _wrap(rig.link, "command", sink["valve_write"])
         stage_sinks = [sink[k] for k in ("imu_read", "ekf_predict", "ekf_update", "controller",
                                          "allocation", "valve_curve", "valve_write")] if stages else []
         period = c.period
@@ -85,7 +82,7 @@ def _fly(seed: int, *, stages: bool, max_cycles: int, rcs_from_s: float, rcs_to_
                 t += period
                 rig.clock.sleep_until(t)           # world, chip time, MSP430 advance here
                 lo = None if v.liftoff_t is None else v.t - v.liftoff_t
-                c.rcs_enabled = lo is not None and rcs_from_s <= lo < rcs_to_s
+                rig.gate.open = lo is not None and rcs_from_s <= lo < rcs_to_s
                 k0, a0 = len(chip_ns), len(adc_ns)
                 marks = [len(v) for v in stage_sinks]
                 c0 = cpu_ns()
@@ -95,7 +92,7 @@ def _fly(seed: int, *, stages: bool, max_cycles: int, rcs_from_s: float, rcs_to_
                 dc = cpu_ns() - c0
                 adc = sum(adc_ns[a0:])             # outside the stages
                 sim = sum(chip_ns[k0:]) + adc      # the chip's encode runs inside imu_read
-                if c.rcs_enabled:
+                if rig.gate.open:
                     whole.append(dt)
                     cpu.append(dc)
                     flight_only.append(dt - sim)
@@ -123,7 +120,7 @@ def _hot(n: int) -> list:
     rig = build_sil_rig(1, realtime=True, chip_clock=chip_clock)
     try:
         c = rig.cycle
-        c.rcs_enabled = True
+        rig.gate.open = True
         drain = getattr(rig.msp430, "drain", lambda: None)
         out = []
         t = 0.0

@@ -34,7 +34,7 @@ def run_at(rig, rate_hz: float, duration_s: float, spin_s: float = 0.0) -> dict:
     if True:
         clock = MonotonicClock(spin_s)
         cyc = rig.cycle
-        cyc.rcs_enabled = True
+        rig.gate.open = True
         late = []
         busy = []
         mono = time.monotonic

@@ -1,14 +1,15 @@
 """Group 4: SIL speed — simulated seconds per wall-clock second.
 
 Three flights, each timed end to end (perf_counter, gc as the code leaves it):
-- "paper-flight (falco sim)": sim/scenarios.fly(cfg, "paper-flight", rcs=True), the
-  flight `falco sim` makes, through whatever ports sim/harness.build_ports gives it
-  (reported: in-process or driver/emulator);
+- "paper-flight (falco sim)": app/scenarios.fly(cfg, "paper-flight", rcs=True), the
+  flight `falco sim` makes — the whole mission (arming, the pad, the state machine)
+  with the MSP430 of link.sim_valves (in process by default) — from the motor's
+  ignition to 2 s after the parachute;
 - "paper-flight, driver + MSP430 emulator": benchmarks/rig.py's SIL chain (BNO055
   driver over the fake SMBus, ValveLink over a pty to the MSP430 emulator of the C
-  core, when they exist) flying the same paper flight: RCS per cfg.rcs.window, until
-  2 s after the parachute;
-- "`falco fly --sim` mission": flight/sil.build_sil (state machine, arming with the
+  core) flying the same paper flight, the valves open over cfg.rcs.window from the
+  true liftoff (the cycle alone, no mission), until 2 s after the parachute;
+- "`falco fly --sim` mission": app/sil.build_sil (state machine, arming with the
   MSP430's warning, flight log) from power-up to landing (not in --quick).
 Simulated time is the world's own clock (the vehicle's t) except for the mission,
 whose SimClock includes the pad time.
@@ -26,20 +27,7 @@ TAIL_S = 2.0
 
 
 def _scenario_ports(cfg) -> str:
-    try:
-        from falco_fsw.sim.clock import SimClock
-        from falco_fsw.sim.harness import build_ports
-        from falco_fsw.sim.world import World
-        w = World(cfg, seed=1)
-        imu, valves = build_ports(cfg, w, SimClock(), 1)
-        names = f"imu={type(imu).__name__}, valves={type(valves).__name__}"
-        for obj in (imu, valves):
-            c = getattr(obj, "close", None)
-            if c:
-                c()
-        return names
-    except Exception as exc:
-        return f"unknown ({exc!r})"
+    return f"imu={cfg.imu.model} driver over the fake SMBus, MSP430 {cfg.link.sim_valves}"
 
 
 def with_emulator(cfg):
@@ -49,7 +37,7 @@ def with_emulator(cfg):
 
 
 def _scenario_once(cfg):
-    from falco_fsw.sim.scenarios import fly
+    from falco_fsw.app.scenarios import fly
     t0 = time.perf_counter()
     r = fly(cfg, "paper-flight", seed=1, rcs=True)
     wall = time.perf_counter() - t0
@@ -58,7 +46,6 @@ def _scenario_once(cfg):
 
 def _rig_once(cfg, seed: int = 1):
     from benchmarks.rig import build_sil_rig
-    from falco_fsw.flight.cycle import rcs_window_open
     rig = build_sil_rig(seed, cfg)
     try:
         c, v = rig.cycle, rig.world.vehicle
@@ -75,7 +62,7 @@ def _rig_once(cfg, seed: int = 1):
             lo = None if v.liftoff_t is None else v.t - v.liftoff_t
             if lo is not None and lo >= end:
                 break
-            c.rcs_enabled = rcs_window_open(lo, window)
+            rig.gate.open = lo is not None and window.on_after_liftoff_s <= lo < window.off_after_liftoff_s
             c.step(t)
         wall = time.perf_counter() - t0
         _rig_once.cpu_s = time.thread_time() - c0     # CPU of the loop's thread (no preemption)
@@ -85,17 +72,17 @@ def _rig_once(cfg, seed: int = 1):
 
 
 def _mission_once(cfg):
-    from falco_fsw.flight.sil import build_sil
+    from falco_fsw.app.sil import build_sil
     with tempfile.TemporaryDirectory(prefix="falco-bench-fly-") as d:
-        m = build_sil(cfg, seed=1, log_dir=d, say=lambda s: None)
-        t_start = m.clock.now()
-        horizon = 10.0 + cfg.flight.arm_timeout_s + cfg.flight.landed_timeout_s
+        sil = build_sil(cfg, seed=1, log_dir=d, say=lambda s: None)
+        m = sil.mission
+        t_start = sil.clock.now()
         t0 = time.perf_counter()
-        m.run(until_s=t_start + horizon)
+        sil.run(until_s=sil.horizon_s())
         wall = time.perf_counter() - t0
-        sim = m.clock.now() - t_start
+        sim = sil.clock.now() - t_start
         landed = m.machine.state.mode.name
-        link = (m.meta or {}).get("link", type(m.link).__name__) if hasattr(m, "meta") else type(m.link).__name__
+        link = m.meta.get("link", type(m.link).__name__)
     return sim, wall, landed, link
 
 

@@ -66,9 +66,9 @@ def _cycle_probe(filter_kind: str, checks: str):
     import sys
     code = ("import dataclasses, sys\n"
             "from falco_fsw.config import load\n"
-            "import falco_fsw.commands.fly, falco_fsw.flight.sil\n"
-            "from falco_fsw.flight.mission import build_cycle\n"
-            "class V:\n    def command(self, d): pass\n    def shut(self): pass\n"
+            "import falco_fsw.commands.fly, falco_fsw.app.sil\n"
+            "from falco_fsw.app.cycle import build_cycle\n"
+            "class V:\n    open = False\n    def command(self, d): pass\n    def shut(self): pass\n"
             "cfg = load()\n"
             f"cfg = dataclasses.replace(cfg, estimator=dataclasses.replace(cfg.estimator, filter={filter_kind!r}))\n"
             "c = build_cycle(cfg, None, V())\n"

@@ -321,7 +321,7 @@ def build_sil(cfg, *, seed: int = 1, log_dir: Optional[str] = None, log_name: Op
     info = {"sim": True, "seed": seed, "link": path, "imu": imu_name, "rcs": rcs}
     info.update(meta or {})
     operator_ref: list[_Operator] = []
-    mission = FlightMission(cfg, clock=pacer, imu=imu, link=link, arm_key=cfg.link.arm_key,
+    mission = FlightMission(cfg, clock=pacer if pace != "none" else clock, imu=imu, link=link, arm_key=cfg.link.arm_key,
                             make_cycle=cycle_factory(cfg),
                             sources=[ScriptedSwitch([(clock.now() + arm_at_s, "arm")])],
                             extra_streams={"truth": (TRUTH_FIELDS, _truth_fn(clock, hold, world))},

@@ -16,7 +16,7 @@ implementation to its protocol (``make test`` runs mypy on flight/, gnc/ and app
 """
 from __future__ import annotations
 
-from typing import Optional, Protocol
+from typing import Optional, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -25,6 +25,7 @@ from falco_fsw.messages import ImuSample
 __all__ = ["ImuPort", "ValvePort", "ValveLinkPort", "Clock"]
 
 
+@runtime_checkable
 class ImuPort(Protocol):
     def read(self, t_s: float) -> ImuSample:
         """The latest sample; never raises in flight: faults come back as flags
@@ -37,6 +38,7 @@ class ImuPort(Protocol):
         ...
 
 
+@runtime_checkable
 class ValvePort(Protocol):
     @property
     def open(self) -> bool:
@@ -52,6 +54,7 @@ class ValvePort(Protocol):
         ...
 
 
+@runtime_checkable
 class ValveLinkPort(Protocol):
     """The MSP430: duties, arming, and what it reports (health, applied duties, supply)."""
 
@@ -77,6 +80,7 @@ class ValveLinkPort(Protocol):
     def close(self) -> None: ...
 
 
+@runtime_checkable
 class Clock(Protocol):
     def now(self) -> float:
         """Seconds on a monotonic time base."""

@@ -23,7 +23,8 @@ from falco_fsw.cli import main
 from falco_fsw.commands import log as logcmd
 from falco_fsw.flight import flightlog
 from falco_fsw.flight.service import Notifier
-from falco_fsw.flight.sil import SilFaults, build_sil
+from falco_fsw.app.runlog import run_from_log
+from falco_fsw.app.sil import SilFaults, build_sil
 from falco_fsw.flight.state_machine import Mode
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -95,20 +96,50 @@ def test_sil_flight_goes_through_every_mode(nominal):
     assert np.max(np.abs(np.degrees(cyc["tilt_rad"][flying]) - truth["deviation_deg"][flying])) < 1.0
 
 
-def test_sil_log_reproduces_the_falco_sim_report(nominal):
-    from falco_fsw.sim.scenarios import fly
-    ref = fly(CFG, "paper-flight", seed=1, rcs=True).summary
-    got = logcmd.figures(nominal)
-    assert got["apogee_m"] == pytest.approx(ref["apogee_m"], rel=0.01)
-    assert got["apogee_time_s"] == pytest.approx(ref["apogee_time_s"], abs=0.05)
-    assert got["max_speed_mps"] == pytest.approx(ref["max_speed_mps"], rel=0.01)
-    assert got["max_accel_mps2"] == pytest.approx(ref["max_accel_mps2"], rel=0.02)
-    assert got["rcs_on_time_s"] == pytest.approx(ref["rcs_on_time_s"], abs=2 * DT)
-    assert got["speed_at_rcs_on_mps"] == pytest.approx(ref["speed_at_rcs_on_mps"], abs=0.6)
-    assert got["c1_at_rcs_on"] == pytest.approx(ref["c1_at_rcs_on"], rel=0.05)
-    assert got["c2_at_rcs_on"] == pytest.approx(ref["c2_at_rcs_on"], rel=0.05)
-    assert got["deviation_at_apogee_deg"] == pytest.approx(ref["deviation_at_apogee_deg"], abs=5.0)
+def _emulator_cfg():
+    import dataclasses
+    return dataclasses.replace(CFG, link=dataclasses.replace(CFG.link, sim_valves="emulator"))
+
+
+def test_falco_sim_and_fly_sim_fly_the_same_mission_to_the_same_figures(nominal, tmp_path):
+    """Same seed, same MSP430 path (the emulator): `falco sim`'s flight and `falco fly
+    --sim`'s are one flight of one mission code — their logs agree row for row, to the
+    bit, for as long as `falco sim` flies — and so do the headline figures."""
+    from falco_fsw.app.scenarios import fly
+    ref = fly(_emulator_cfg(), "paper-flight", seed=1, rcs=True, log_dir=str(tmp_path), log_name="s.flog").summary
+    sim_log = flightlog.read(tmp_path / "s.flog")
+    for stream in ("cycle", "truth"):
+        a, b = sim_log.streams[stream], nominal.streams[stream]
+        n = len(a) - 1                    # the last row of a stopped run is its stop
+        assert n > 400 and np.array_equal(a[:n], b[:n], equal_nan=True), stream
+    got, mine = logcmd.figures(nominal), logcmd.figures(sim_log)
+    for key in ("apogee_m", "apogee_time_s", "deviation_at_apogee_deg", "rcs_on_time_s", "max_speed_mps"):
+        assert got[key] == mine[key], key
+    # the world's own figures (1 ms steps) against the log's (50 Hz rows)
+    assert got["apogee_m"] == pytest.approx(ref["apogee_m"], rel=1e-3)
+    assert got["deviation_at_apogee_deg"] == pytest.approx(ref["deviation_at_apogee_deg"], abs=0.5)
+    assert got["max_speed_mps"] == pytest.approx(ref["max_speed_mps"], abs=0.05)
+    assert got["apogee_time_s"] == pytest.approx(ref["apogee_time_s"], abs=DT)
+    assert got["rcs_on_time_s"] == pytest.approx(ref["rcs_on_time_s"], abs=1e-9)
+    tr = {e["to_mode"]: e for e in _transitions(nominal.events)}
+    assert tr["RCS"]["t_s"] - tr["BOOST"]["liftoff_s"] == pytest.approx(ref["rcs_on_after_liftoff_s"], abs=1e-9)
+    assert ref["modes"] == _chain(nominal.events)[1:6]          # SAFE -> ... -> DESCENT, as flown
     assert got["loop_overruns"] == 0
+
+
+def test_the_in_process_msp430_flies_the_emulators_flight_within_its_wire_time():
+    """link.sim_valves: in-process (falco sim's default, the Monte Carlo's path) against the
+    firmware's C core on a pty: the same mission, the same events to the cycle, figures
+    within what 1-2 ms of wire time moves."""
+    from falco_fsw.app.scenarios import fly
+    fast = fly(CFG, "paper-flight", seed=1, rcs=True).summary
+    real = fly(_emulator_cfg(), "paper-flight", seed=1, rcs=True).summary
+    assert fast["modes"] == real["modes"]
+    assert fast["rcs_on_time_s"] == pytest.approx(real["rcs_on_time_s"], abs=1e-9)
+    assert fast["rcs_off_time_s"] == pytest.approx(real["rcs_off_time_s"], abs=DT + 1e-9)
+    assert fast["apogee_m"] == pytest.approx(real["apogee_m"], rel=1e-3)
+    assert fast["deviation_at_apogee_deg"] == pytest.approx(real["deviation_at_apogee_deg"], abs=0.5)
+    assert fast["gas_used_g"] == pytest.approx(real["gas_used_g"], rel=0.05)
 
 
 def _calm_cfg():
@@ -121,7 +152,8 @@ def _calm_cfg():
 
 
 def test_calm_day_flies_the_whole_configured_window(tmp_path):
-    m = _fly_with(tmp_path, SilFaults(), until_after_liftoff=OFF + 0.5, cfg=_calm_cfg())
+    sil = _fly_with(tmp_path, SilFaults(), until_after_liftoff=OFF + 0.5, cfg=_calm_cfg())
+    m = sil.mission
     assert m.machine.mode is Mode.DESCENT
     d = flightlog.read(m.logs[0])
     tr = {e["to_mode"]: e for e in _transitions(d.events)}
@@ -130,11 +162,12 @@ def test_calm_day_flies_the_whole_configured_window(tmp_path):
     assert tr["RCS"]["t_s"] - lift == pytest.approx(ON, abs=DT + 1e-9)
     assert tr["DESCENT"]["t_s"] - lift == pytest.approx(OFF, abs=DT + 1e-9)
     # liftoff seen within the configured samples of the world's ignition
-    assert 0.0 <= lift - m.hold.ignition_t <= (CFG.flight.liftoff_samples + 1) * DT
+    assert 0.0 <= lift - sil.hold.ignition_t <= (CFG.flight.liftoff_samples + 1) * DT
 
 
 def _fly_with(tmp_path, faults, until_after_liftoff=7.0, cfg=CFG, **kw):
-    m = build_sil(cfg, log_dir=str(tmp_path), faults=faults, say=lambda s: None, pad_s=0.5, **kw)
+    sil = build_sil(cfg, log_dir=str(tmp_path), faults=faults, say=lambda s: None, pad_s=0.5, **kw)
+    m = sil.mission
     # up to liftoff, then a few seconds of flight
     end = m.clock.now() + 60.0
     while m.clock.now() < end:
@@ -143,26 +176,28 @@ def _fly_with(tmp_path, faults, until_after_liftoff=7.0, cfg=CFG, **kw):
         if math.isfinite(lift) and m.clock.now() > lift + until_after_liftoff:
             break
     m.shutdown("test over")
-    return m
+    return sil
 
 
-def _fault_checks(m, fault_t, cause_words, max_shut_s=0.100):
+def _fault_checks(sil, fault_t, cause_words, max_shut_s=0.100):
     """SAFE with the reason; every valve shut within max_shut_s of the fault; the log whole."""
+    m = sil.mission
     safe = [e for e in _transitions(m.events) if e["to_mode"] == "SAFE"]
     assert safe and cause_words in safe[0]["cause"] and safe[0]["from_mode"] == "RCS"
-    shut = m.duty_log.shut_time_after(fault_t)
+    shut = sil.probe.shut_time_after(fault_t)
     assert shut is not None and shut - fault_t <= max_shut_s + 1e-9, (shut, fault_t)
-    assert m.duty_log.open_after(shut) == []               # and nothing opens again
-    assert not m.emulator.armed or m.emulator.cut            # disarmed (unless it cannot hear us)
+    assert sil.probe.open_after(shut) == []               # and nothing opens again
+    assert not sil.emulator.armed or sil.emulator.cut            # disarmed (unless it cannot hear us)
     d = flightlog.read(m.logs[0])
     assert d.recovery.dropped == [] and d.recovery.closed
     assert "SAFE" in [e["to_mode"] for e in _transitions(d.events)]
     return d
 
 
-def _fault_time(m, name):
-    t = m.faults.times[name]
-    assert t - m.machine.state.liftoff_s == pytest.approx(getattr(m.faults, name), abs=DT + 1e-9)
+def _fault_time(sil, name):
+    m = sil.mission
+    t = sil.faults.times[name]
+    assert t - m.machine.state.liftoff_s == pytest.approx(getattr(sil.faults, name), abs=DT + 1e-9)
     return t
 
 
@@ -172,28 +207,30 @@ def _fault_time(m, name):
 FRAME_S = 15 * 10 / CFG.link.baud
 
 
-def _failsafe_fired(m, t_fault):
+def _failsafe_fired(sil, t_fault):
     """The MSP430 itself shut the valves, its failsafe time after the last command it got."""
-    fired = [t for t in m.duty_log.failsafe_times if t > t_fault]
+    fired = [t for t in sil.probe.failsafe_times if t > t_fault]
     assert fired and fired[0] - t_fault <= CFG.link.failsafe_s + FRAME_S + 1e-3 + 1e-9, fired
     return fired[0]
 
 
 def test_imu_loss_mid_rcs_shuts_the_valves_and_goes_safe(tmp_path):
-    m = _fly_with(tmp_path, SilFaults(imu_loss_at=5.0))
-    assert "imu" in m.faults.log
-    t_fault = _fault_time(m, "imu_loss_at")
-    opened = [t for t, d in m.duty_log.changes if any(d) and t < t_fault]
+    sil = _fly_with(tmp_path, SilFaults(imu_loss_at=5.0))
+    m = sil.mission
+    assert "imu" in sil.faults.log
+    t_fault = _fault_time(sil, "imu_loss_at")
+    opened = [t for t, d in sil.probe.changes if any(d) and t < t_fault]
     assert opened                                   # the valves were working before
     # shut at the first failed read (one cycle), not when the IMU is declared degraded
-    _fault_checks(m, t_fault, "IMU degraded", max_shut_s=DT + FRAME_S + 1e-3)
+    _fault_checks(sil, t_fault, "IMU degraded", max_shut_s=DT + FRAME_S + 1e-3)
 
 
 def test_link_loss_mid_rcs_the_msp430_failsafe_shuts_the_valves(tmp_path):
-    m = _fly_with(tmp_path, SilFaults(link_loss_at=5.0))
-    t_fault = _fault_time(m, "link_loss_at")
-    _failsafe_fired(m, t_fault)                     # shut by the MSP430 itself: nothing got through
-    _fault_checks(m, t_fault, "valve link down")
+    sil = _fly_with(tmp_path, SilFaults(link_loss_at=5.0))
+    m = sil.mission
+    t_fault = _fault_time(sil, "link_loss_at")
+    _failsafe_fired(sil, t_fault)                     # shut by the MSP430 itself: nothing got through
+    _fault_checks(sil, t_fault, "valve link down")
 
 
 def test_frozen_loop_the_msp430_failsafe_shuts_the_valves_and_the_watchdog_stops(tmp_path):
@@ -217,12 +254,13 @@ def test_frozen_loop_the_msp430_failsafe_shuts_the_valves_and_the_watchdog_stops
         return sent
     notifier.watchdog = watchdog
     try:
-        m = _fly_with(tmp_path, SilFaults(freeze_at=5.0, freeze_s=1.5), notifier=notifier)
+        sil = _fly_with(tmp_path, SilFaults(freeze_at=5.0, freeze_s=1.5), notifier=notifier)
+        m = sil.mission
     finally:
         s.close()
-    t_fault = _fault_time(m, "freeze_at")
-    fired = _failsafe_fired(m, t_fault)
-    d = _fault_checks(m, t_fault, "overruns", max_shut_s=fired - t_fault)
+    t_fault = _fault_time(sil, "freeze_at")
+    fired = _failsafe_fired(sil, t_fault)
+    d = _fault_checks(sil, t_fault, "overruns", max_shut_s=fired - t_fault)
     over = [e for e in d.events if e["kind"] == "overrun"]
     assert len(over) == 1 and over[0]["missed_deadlines"] >= int(1.5 / DT) - 1     # the stall, logged
     # no WATCHDOG=1 while frozen: a gap longer than WatchdogSec, so systemd restarts us
@@ -343,7 +381,7 @@ def test_log_plot_draws_the_falco_sim_plots_from_a_flight_log(nominal, tmp_path,
                             "supply.png"])
     for p in tmp_path.glob("*.png"):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
-    from falco_fsw.flight.runlog import run_from_log
+    from falco_fsw.app.runlog import run_from_log
     run = run_from_log(nominal, logcmd.config_of(nominal))
     assert run.scenario == "paper-flight"
     # the plotted series are the truth on the world's time, like `falco sim`'s
@@ -351,24 +389,25 @@ def test_log_plot_draws_the_falco_sim_plots_from_a_flight_log(nominal, tmp_path,
     assert run.summary["rcs_on_time_s"] == pytest.approx(logcmd.figures(nominal)["rcs_on_time_s"], abs=DT)
 
 
-def test_a_falco_sim_run_written_as_a_log_reads_with_the_same_tools(tmp_path, capsys):
-    from falco_fsw.flight.runlog import write_run_log
-    from falco_fsw.sim.scenarios import fly
-    run = fly(CFG, "paper-flight", seed=2, rcs=True)
-    path = write_run_log(tmp_path / "sim.flog", CFG, run)
+def test_a_falco_sim_flight_is_logged_by_the_mission_and_reads_with_the_same_tools(tmp_path, capsys):
+    from falco_fsw.app.scenarios import fly
+    run = fly(CFG, "paper-flight", seed=2, rcs=True, log_dir=str(tmp_path), log_name="sim.flog")
+    path = str(tmp_path / "sim.flog")
     d = flightlog.read(path)
-    assert d.recovery.closed and len(d.streams["cycle"]) == run.summary["cycles"]
+    assert d.recovery.closed
     got = logcmd.figures(d)
     assert got["apogee_m"] == pytest.approx(run.summary["apogee_m"], rel=1e-3)
-    assert got["rcs_on_time_s"] == pytest.approx(run.summary["rcs_on_time_s"], abs=DT + 1e-9)
-    assert got["speed_at_rcs_on_mps"] == pytest.approx(run.summary["speed_at_rcs_on_mps"], abs=0.3)
+    assert got["rcs_on_time_s"] == pytest.approx(run.summary["rcs_on_time_s"], abs=1e-9)
     assert got["deviation_at_apogee_deg"] == pytest.approx(run.summary["deviation_at_apogee_deg"], abs=0.5)
     assert main(["log", "info", path]) == 0
     assert "source=falco sim" in capsys.readouterr().out
-    from falco_fsw.flight.runlog import run_from_log
     back = run_from_log(d, CFG)                # what `falco log plot` hands sim/plots.py
-    np.testing.assert_allclose(back.series["deviation"], run.series["deviation"], rtol=1e-12)
-    np.testing.assert_allclose(back.series["thrust_commanded"], run.series["thrust_commanded"], rtol=1e-12)
+    flying = back.series["t_s"] >= 0.0
+    n = len(run.series["t_s"])
+    np.testing.assert_allclose(np.degrees(back.series["deviation"][flying][:n]),
+                               np.degrees(run.series["deviation"]), atol=1e-9)
+    np.testing.assert_allclose(back.series["thrust_commanded"][flying][:n], run.series["thrust_commanded"],
+                               atol=1e-12)
 
 
 def _cfg_file(tmp_path, **edits):
@@ -415,9 +454,9 @@ def test_arm_and_disarm_reach_a_running_service_through_its_socket(tmp_path, cap
 _SERVICE_CHILD = r"""
 import sys
 sys.path.insert(0, sys.argv[1])
-from falco_fsw.commands import bench
-real_open_imu = bench.open_imu
-bench.open_imu = lambda cfg, sim, **kw: real_open_imu(cfg, True)   # the simulated chip at rest on the pad
+from falco_fsw.app import hardware
+real_open_imu = hardware.open_imu
+hardware.open_imu = lambda cfg, sim, **kw: real_open_imu(cfg, True)   # the simulated chip at rest on the pad
 from falco_fsw.cli import main
 sys.exit(main(["fly", "--config", sys.argv[2]]))
 """
@@ -476,7 +515,8 @@ def test_the_service_stays_up_after_a_flight_and_the_next_arming_opens_a_new_log
     data = yaml.safe_load((ROOT / "config" / "falco4.yaml").read_text())
     data["flight"].update(landed_min_s=12.0, landed_samples=25)        # a short descent for the test
     cfg = config.load_text(yaml.safe_dump(data))
-    m = build_sil(cfg, log_dir=str(tmp_path), say=lambda s: None)
+    sil = build_sil(cfg, log_dir=str(tmp_path), say=lambda s: None)
+    m = sil.mission
     m.stop_when_landed = False
     from falco_fsw.flight.arming import ScriptedSwitch
     end = m.clock.now() + 200.0
@@ -504,78 +544,82 @@ def test_the_mission_refuses_to_arm_with_the_reason(tmp_path, fault, words):
     if fault == "disk":
         data["flight"]["log"]["min_free_bytes"] = 2 ** 62
     cfg = config.load_text(yaml.safe_dump(data))
-    m = build_sil(cfg, log_dir=str(tmp_path / "logs"), say=lambda s: None)
+    sil = build_sil(cfg, log_dir=str(tmp_path / "logs"), say=lambda s: None)
+    m = sil.mission
     if fault == "imu":
-        m.rig.bus.vanish(m.rig.address)
+        sil.rig.bus.vanish(sil.rig.address)
     elif fault == "link":
-        m.emulator.cut = True
+        sil.emulator.cut = True
     m.executive.run(max_cycles=int(3.0 / DT))
     m.shutdown("test over")
     refusals = [e for e in m.events if e["kind"] == "arming" and not e["accepted"]]
     assert refusals and words in refusals[0]["cause"]
     assert m.machine.mode is Mode.SAFE and not m.arming.sw_armed
-    assert m.duty_log.open_after(0.0) == [] and not m.emulator.armed
+    assert sil.probe.open_after(0.0) == [] and not sil.emulator.armed
     assert m.logs == []                                  # a refused arming flies no log
 
 
 def test_an_exception_in_the_flight_glue_shuts_the_valves_and_goes_safe(tmp_path):
-    m = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None, pad_s=0.5)
+    sil = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None, pad_s=0.5)
+    m = sil.mission
     end = m.clock.now() + 40.0
     while m.machine.mode is not Mode.RCS and m.clock.now() < end:
         m.executive.run(max_cycles=5)
     assert m.machine.mode is Mode.RCS
     m.executive.run(max_cycles=10)
-    assert any(any(d) for _, d in m.duty_log.changes)
+    assert any(any(d) for _, d in sil.probe.changes)
 
     def broken():
         raise ZeroDivisionError("a bug")
-    m.monitor.supply_pressure_pa = broken
+    m.link.supply_pressure_pa = broken
     t_bug = m.clock.now()
     m.executive.run(max_cycles=10)                     # never raises out of the loop
     m.shutdown("test over")
     assert m.glue_faults >= 1 and "ZeroDivisionError" in m.last_glue_error
     safe = [e for e in m.events if e["kind"] == "transition" and e["to_mode"] == "SAFE"]
     assert safe and "flight software fault" in safe[0]["cause"]
-    shut = m.duty_log.shut_time_after(t_bug)
-    assert shut is not None and shut - t_bug <= DT + FRAME_S + 1e-3 and m.duty_log.open_after(shut) == []
+    shut = sil.probe.shut_time_after(t_bug)
+    assert shut is not None and shut - t_bug <= DT + FRAME_S + 1e-3 and sil.probe.open_after(shut) == []
     d = flightlog.read(m.logs[0])
     assert any(e.get("to_mode") == "SAFE" and "flight software fault" in e["cause"] for e in d.events)
 
 
 def test_arming_is_withdrawn_when_health_is_lost_during_the_buzzer_warning(tmp_path):
-    m = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None)
+    sil = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None)
+    m = sil.mission
     while not m.arming.sw_armed:
         m.executive.run(max_cycles=5)
     m.executive.run(max_cycles=25)                       # half a second into the 7 s warning
-    m.rig.bus.vanish(m.rig.address)
+    sil.rig.bus.vanish(sil.rig.address)
     m.executive.run(max_cycles=int(9.0 / DT))            # past the warning
     m.shutdown("test over")
     assert not m.arming.sw_armed and m.machine.mode is Mode.SAFE
     withdrawn = [e for e in m.events if e["kind"] == "arming" and "no longer healthy" in e["cause"]]
     assert withdrawn and "IMU unhealthy" in withdrawn[0]["cause"]
-    assert not m.emulator.armed and m.duty_log.open_after(0.0) == []
+    assert not sil.emulator.armed and sil.probe.open_after(0.0) == []
 
 
 def test_an_msp430_reset_mid_rcs_is_seen_and_the_mission_goes_safe(tmp_path):
     """The MSP430's watchdog resets it mid-window: it boots disarmed with its valves shut,
     and the flight software, seeing it no longer armed, goes SAFE and stays there."""
-    m = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None, pad_s=0.5)
+    sil = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None, pad_s=0.5)
+    m = sil.mission
     end = m.clock.now() + 40.0
     while m.machine.mode is not Mode.RCS and m.clock.now() < end:
         m.executive.run(max_cycles=5)
     m.executive.run(max_cycles=25)
-    assert any(any(d) for _, d in m.duty_log.changes)
+    assert any(any(d) for _, d in sil.probe.changes)
     t_reset = m.clock.now()
-    m.emulator.lib.falco_fw_init()                      # what the hardware watchdog's reset does
-    m.emulator.lib.falco_fw_note_watchdog_reset()
+    sil.emulator.lib.falco_fw_init()                      # what the hardware watchdog's reset does
+    sil.emulator.lib.falco_fw_note_watchdog_reset()
     m.executive.run(max_cycles=50)
     m.shutdown("test over")
     safe = [e for e in m.events if e["kind"] == "transition" and e["to_mode"] == "SAFE"]
     assert safe and "MSP430 no longer armed" in safe[0]["cause"]
     assert safe[0]["t_s"] - t_reset <= 3 * DT                 # seen from its next STATUS
-    shut = m.duty_log.shut_time_after(t_reset)
+    shut = sil.probe.shut_time_after(t_reset)
     assert shut is not None and shut - t_reset <= DT + FRAME_S + 1e-3
-    assert m.duty_log.open_after(shut) == [] and not m.emulator.armed
+    assert sil.probe.open_after(shut) == [] and not sil.emulator.armed
 
 
 def test_a_missing_umbilical_line_stops_a_service_that_needs_it(tmp_path):

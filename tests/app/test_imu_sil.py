@@ -17,9 +17,8 @@ from falco_fsw.drivers.bno055 import BNO055
 from falco_fsw.flight.imu_port import DriverImuPort
 from falco_fsw.flight.ports import ImuPort
 from falco_fsw.messages import IMU_DEGRADED
-from falco_fsw.sim import harness, imu_rig, scenarios
-from falco_fsw.sim.clock import SimClock
-from falco_fsw.sim.world import World
+from falco_fsw.app import scenarios, sil as sil_mod
+from falco_fsw.app.sil import build_sil
 
 CFG = config.load()
 KEYS = ("apogee_m", "max_speed_mps", "deviation_at_apogee_deg", "speed_at_rcs_on_mps",
@@ -50,15 +49,36 @@ def ideal_runs():
 
 def test_default_config_flies_the_bno055_through_the_driver():
     assert CFG.imu.model == "bno055"
-    world = World(CFG, 0)
-    clock = SimClock()
-    clock.add(world)
-    imu, _valves = harness.build_ports(CFG, world, clock, 1)
+    sil = build_sil(CFG, valves="in-process", record=False, say=lambda s: None)
+    imu = sil.imu
     assert isinstance(imu, DriverImuPort) and isinstance(imu.driver, BNO055)
     assert isinstance(imu, ImuPort)                # flight/ports.py's protocol
-    assert world.vehicle.t == 0.0                  # the chip's start-up did not move the world
-    s = imu.read(clock.now())
+    assert sil.world.vehicle.t == 0.0              # the chip's start-up did not move the world
+    s = imu.read(sil.clock.now())
     assert s.usable and s.euler_rad is not None
+    sil.mission.shutdown("test over")
+
+
+def _spy_rigs(monkeypatch, wrap=None):
+    """The SIL's IMU rigs as build_sil makes them; ``wrap(rig, world_t)`` may wrap the
+    port's read, with ``world_t()`` the world's time of the latest chip sample."""
+    rigs = []
+    real = sil_mod.build_sim_imu
+
+    def spy(cfg, source, clock, sleep, **kw):
+        last = [0.0]
+
+        def src():
+            truth = source()
+            last[0] = truth.t_s
+            return truth
+        rig = real(cfg, src, clock, sleep, **kw)
+        if wrap is not None:
+            wrap(rig, lambda: last[0])
+        rigs.append(rig)
+        return rig
+    monkeypatch.setattr(sil_mod, "build_sim_imu", spy)
+    return rigs
 
 
 @pytest.mark.parametrize("model", ["bno055", "mpu6050", "bno055-rates"])
@@ -79,13 +99,7 @@ def test_attitude_error_below_1_deg_through_the_rcs_window(model, ideal_runs):
 
 
 def test_raw_chip_is_aligned_on_the_pad_and_integrates_rates_after_liftoff(monkeypatch):
-    rigs = []
-    real = imu_rig.build_i2c_imu_port
-
-    def spy(*a, **kw):
-        rigs.append(real(*a, **kw))
-        return rigs[-1]
-    monkeypatch.setattr(imu_rig, "build_i2c_imu_port", spy)
+    rigs = _spy_rigs(monkeypatch)
     cfg = with_model("mpu6050")
     run = scenarios.fly(cfg, "paper-flight", seed=1, rcs=True)
     port = rigs[0].port
@@ -96,21 +110,15 @@ def test_raw_chip_is_aligned_on_the_pad_and_integrates_rates_after_liftoff(monke
 
 
 def test_chip_vanishing_mid_window_is_flown_through(monkeypatch):
-    rigs = []
-    real = imu_rig.build_i2c_imu_port
-
-    def spy(*a, **kw):
-        rig = real(*a, **kw)
+    def wrap(rig, world_t):
         inner = rig.port.read
 
         def read(t):
-            if t >= 5.0:
+            if world_t() >= 5.0:
                 rig.bus.vanish(rig.address)
             return inner(t)
         rig.port.read = read
-        rigs.append(rig)
-        return rig
-    monkeypatch.setattr(imu_rig, "build_i2c_imu_port", spy)
+    rigs = _spy_rigs(monkeypatch, wrap)
     run = scenarios.fly(CFG, "paper-flight", seed=1, rcs=True)
     s = run.series
     after = s["t_s"] >= 5.0 + CFG.imu.degraded_after_failures / CFG.control.rate_hz
@@ -125,15 +133,7 @@ def test_raw_chip_refuses_a_scenario_without_a_pad():
 
 
 def test_a_marginal_bus_nacking_one_transaction_in_ten_still_flies_within_1_deg(monkeypatch):
-    rigs = []
-    real = imu_rig.build_i2c_imu_port
-
-    def spy(*a, **kw):
-        rig = real(*a, **kw)
-        rig.bus.nack_randomly(rig.address, 0.10, seed=7)     # after the start-up
-        rigs.append(rig)
-        return rig
-    monkeypatch.setattr(imu_rig, "build_i2c_imu_port", spy)
+    rigs = _spy_rigs(monkeypatch, lambda rig, world_t: rig.bus.nack_randomly(rig.address, 0.10, seed=7))
     run = scenarios.fly(CFG, "paper-flight", seed=1, rcs=True)
     err, _w = window_errors(CFG, run)
     c = rigs[0].port.counters
@@ -144,23 +144,17 @@ def test_a_marginal_bus_nacking_one_transaction_in_ten_still_flies_within_1_deg(
 
 @pytest.mark.parametrize("model,reset,boot_s", [("bno055", (0x3F, 0x20), 0.65), ("mpu6050", (0x6B, 0x80), 0.10)])
 def test_brown_out_mid_window_is_recovered(monkeypatch, model, reset, boot_s):
-    rigs = []
-    real = imu_rig.build_i2c_imu_port
-
-    def spy(*a, **kw):
-        rig = real(*a, **kw)
+    def wrap(rig, world_t):
         inner = rig.port.read
         done = []
 
         def read(t):
-            if t >= 5.0 and not done:                  # 3.8 s after liftoff... inside the window
+            if world_t() >= 5.0 and not done:          # 3.8 s after liftoff... inside the window
                 done.append(t)
                 rig.bus.write_byte_data(rig.address, *reset)
             return inner(t)
         rig.port.read = read
-        rigs.append(rig)
-        return rig
-    monkeypatch.setattr(imu_rig, "build_i2c_imu_port", spy)
+    rigs = _spy_rigs(monkeypatch, wrap)
     cfg = with_model(model)
     run = scenarios.fly(cfg, "paper-flight", seed=1, rcs=True)
     s = run.series

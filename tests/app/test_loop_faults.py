@@ -1,15 +1,37 @@
-"""Bad data in the loop: counted, flagged, survived; valves shut; no exception."""
+"""Bad data in the loop: counted, flagged, survived; valves shut; no exception.
+
+The control cycle as app/cycle.build_cycle builds it, on the SIL's I2C IMU, in an
+attitude-only world (the fig. 16 set-up), its valve port open from 0.5 s."""
 import numpy as np
 import pytest
 
+from falco_fsw.app.cycle import build_cycle
+from falco_fsw.app.imu import build_i2c_imu_port
 from falco_fsw.flight import cycle as cyc
 from falco_fsw.flight.executive import Executive
 from falco_fsw.gnc.allocation import AllocStatus
 from falco_fsw.messages import IMU_STALE, ImuSample
 from falco_fsw.sim.clock import SimClock
-from falco_fsw.sim.scenarios import _build_loop
+from falco_fsw.sim.imu_noise import ImuNoiseModel, SimImuPort
 from falco_fsw.sim.vehicle import AttitudeOnly
-from falco_fsw.sim.world import World
+from falco_fsw.sim.world import World, seeds
+
+
+class OpenFrom:
+    """A test bench's valve port: straight into the world's valves, open from t_open."""
+
+    def __init__(self, world, clock, t_open):
+        self.world, self.clock, self.t_open = world, clock, t_open
+
+    @property
+    def open(self):
+        return self.clock.now() >= self.t_open - 1e-9
+
+    def command(self, duty_counts):
+        self.world.apply_duties(duty_counts)
+
+    def shut(self):
+        self.world.shut()
 
 
 class Corrupting:
@@ -17,6 +39,9 @@ class Corrupting:
 
     def __init__(self, inner, bad):
         self.inner, self.bad = inner, bad
+
+    def liftoff(self, t):
+        self.inner.liftoff(t)
 
     def read(self, t):
         s = self.inner.read(t)
@@ -37,19 +62,17 @@ def hover(cfg, bad, controller_hook=None, until=4.0):
     world = World(cfg, 3, attitude_only=AttitudeOnly(0.5, 0.1, 4.0), initial_euler=(0.0, -0.1, 0.1))
     clock = SimClock()
     clock.add(world)
-    loop = _build_loop(cfg, world, clock, 3)
-    loop.imu = Corrupting(loop.imu, bad)
+    truth = SimImuPort(world.vehicle, ImuNoiseModel.from_config(cfg, seeds(3)[1]))
+    imu = build_i2c_imu_port(cfg, clock, truth.source, attitude_only=True).port
+    loop = build_cycle(cfg, Corrupting(imu, bad), OpenFrom(world, clock, 0.5))
     if controller_hook:
         controller_hook(loop)
     rows = []
 
-    def before(t):
-        loop.rcs_enabled = t >= 0.5
-
     def after(rec):
         rows.append((rec, world.duties.copy()))
 
-    ex = Executive.from_config(cfg, clock, loop, before_cycle=before, after_cycle=after)
+    ex = Executive.from_config(cfg, clock, loop, after_cycle=after, safe=world.shut)
     ex.run(until_s=until)
     return loop, ex, rows
 
@@ -116,14 +139,6 @@ def test_stale_samples_are_not_a_fault(cfg):
     stale = [r for r, _ in rows if 1.0 <= r.t_s < 1.1]
     assert all(r.flags & cyc.CYC_IMU_UNUSABLE and not (r.flags & cyc.CYC_BAD_MASK) for r in stale)
     assert loop.faults == 0
-
-
-def test_rcs_window_is_a_function_of_time_since_liftoff(cfg):
-    w = cfg.rcs.window
-    assert not cyc.rcs_window_open(None, w)
-    assert not cyc.rcs_window_open(w.on_after_liftoff_s - 0.01, w)
-    assert cyc.rcs_window_open(w.on_after_liftoff_s, w)
-    assert not cyc.rcs_window_open(w.off_after_liftoff_s, w)
 
 
 def _allocator_window(loop, lo, hi, during):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from falco_fsw.sim.report import PAPER
-from falco_fsw.sim.scenarios import fly, run_scenario
+from falco_fsw.app.scenarios import fly, run_scenario
 
 
 @pytest.mark.parametrize("key", list(PAPER))

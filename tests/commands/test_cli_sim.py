@@ -6,7 +6,7 @@ import pytest
 
 from falco_fsw import cli
 from falco_fsw.sim.report import REPORT_KEYS
-from falco_fsw.sim.scenarios import COLUMNS
+from falco_fsw.sim.flightrun import COLUMNS
 
 
 def test_paper_flight_writes_everything(tmp_path, capsys):
@@ -31,7 +31,8 @@ def test_paper_flight_writes_everything(tmp_path, capsys):
         data = flightlog.read(tmp_path / f"flight_{label}.flog")
         fig = figures(data)
         run = rep["runs"][label]
-        assert fig["cycles"] == run["cycles"]
+        # the mission's own log: from the arming on, the pad and the buzzer included
+        assert run["cycles"] < fig["cycles"] < run["loop_cycles"]
         assert fig["apogee_m"] == pytest.approx(run["apogee_m"], abs=0.5)
         assert fig["deviation_at_apogee_deg"] == pytest.approx(run["deviation_at_apogee_deg"], abs=1.0)
     assert cli.main(["log", "info", str(tmp_path / "flight_rcs.flog")]) == 0

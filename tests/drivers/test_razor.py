@@ -109,7 +109,7 @@ def test_slipped_stream_is_rejected_then_resynchronised(pty_pair):
     drv = razor.RazorAHRS(port, Mounting(np.eye(3)), frame_timeout_s=0.5)
     drv.begin()
     cfg = config.load()
-    p = DriverImuPort(drv, cfg.imu)
+    p = DriverImuPort(drv, cfg.imu, cfg.flight.liftoff_accel_mps2)
     out = [p.read(time.monotonic()) for _ in range(14)]
     assert drv.resyncs >= 1 and p.counters.rejected + p.counters.stale >= 1
     assert any(s.usable for s in out[-4:])

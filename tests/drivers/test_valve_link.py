@@ -245,9 +245,9 @@ def _loop_link(**kw):
 
 
 def test_loop_url_carries_exactly_the_frames():
-    from falco_fsw.flight.ports import ValvePort
+    from falco_fsw.flight.ports import ValveLinkPort
     link, tap = _loop_link(arm_key=KEY)
-    assert isinstance(link, ValvePort)
+    assert isinstance(link, ValveLinkPort)
     link.command(np.array([0, 310, 1020, 1023]))
     link.command([1.0, 2.0, 3.0, 4.0])
     link.shut()

@@ -52,7 +52,7 @@ def rig(model="bno055", truth=None, imu_cfg=None):
         drv = mpu6050.MPU6050.from_config(bus, imu_cfg or CFG.imu, sleep=clock.sleep)
         addr = 0x68
     drv.begin()
-    port = DriverImuPort(drv, imu_cfg or CFG.imu)
+    port = DriverImuPort(drv, imu_cfg or CFG.imu, CFG.flight.liftoff_accel_mps2)
     return port, chip, bus, clock, addr
 
 
@@ -185,7 +185,8 @@ def test_raw_chip_pad_alignment_then_rates_only_after_liftoff():
     assert pad[-1].euler_rad[1] == pytest.approx(0.02, abs=2e-3)
     assert pad[-1].euler_rad[2] == pytest.approx(-0.03, abs=2e-3)
     assert np.allclose(np.mean([s.gyro_rps for s in pad[-50:]], axis=0), 0.0, atol=1e-3)
-    al = port.liftoff()
+    port.liftoff(clock.now() + 1.0)          # the state machine's liftoff, after the last pad sample
+    al = port.alignment
     assert al.still and al.n_samples == CFG.imu.alignment_samples - port.ALIGN_GUARD_SAMPLES
     assert np.allclose(al.gyro_bias_rps, [0.01, -0.02, 0.005], atol=1.5e-3)
     assert np.allclose(port.gyro_bias_rps, al.gyro_bias_rps)
@@ -210,21 +211,32 @@ class Ignition(NoisyTruth):
         return t
 
 
-def test_raw_chip_detects_liftoff_by_thrust_and_freezes_before_it():
+def test_raw_chip_leaves_thrust_out_of_its_pad_average_and_freezes_at_the_machines_liftoff():
+    """Liftoff is the state machine's: until it says so the port keeps aligning, but a
+    sample above the machine's liftoff threshold (thrust building while the machine
+    counts its samples) is no pad sample; at liftoff(t) the alignment is frozen from the
+    samples before t."""
     port, chip, bus, clock, _ = rig("mpu6050", Ignition(120))
-    out = cycles(port, clock, 140, dt=0.01)
+    pad = cycles(port, clock, 120, dt=0.01)
+    counting = cycles(port, clock, 3, dt=0.01)             # the machine's liftoff_samples
+    assert not port.launched and port.alignment is None
+    # the thrust samples carry the pad's tilt, not a tilt pulled by 8 g along the nose
+    assert counting[-1].euler_rad[1] == pytest.approx(pad[-1].euler_rad[1], abs=1e-3)
+    assert counting[-1].euler_rad[2] == pytest.approx(pad[-1].euler_rad[2], abs=1e-3)
+    port.liftoff(counting[0].t_s)
     assert port.launched and port.alignment is not None and port.alignment.still
     # the alignment holds only rest samples: gravity, not thrust
     assert port.alignment.gravity_mps2 == pytest.approx(G, rel=0.01)
-    boost = [s for s in out if s.accel_mps2[0] > 3 * G]
-    assert boost and all(s.euler_rad is None for s in boost)
+    boost = cycles(port, clock, 20, dt=0.01)
+    assert all(s.euler_rad is None for s in boost)
     assert np.allclose(np.mean([s.gyro_rps for s in boost], axis=0), [0.0, 0.3, 0.0], atol=2e-3)
 
 
 def test_fusing_chip_is_not_pad_aided():
     port, chip, bus, clock, _ = rig("bno055")
     out = cycles(port, clock, 10)
-    assert not port.pad_aiding and port.liftoff() is None
+    port.liftoff(clock.now())
+    assert not port.pad_aiding and port.alignment is None
     assert out[-1].euler_rad[1] == pytest.approx(0.02, abs=3e-3)
 
 
@@ -334,8 +346,10 @@ def test_retries_stop_at_the_time_budget():
 def test_fusing_chip_on_rates_only_after_liftoff_when_configured():
     imu = dataclasses.replace(CFG.imu, angles_after_liftoff=False)
     port, chip, bus, clock, _ = rig("bno055", Ignition(30), imu)
-    out = cycles(port, clock, 40)
+    out = cycles(port, clock, 33)
+    port.liftoff(out[30].t_s)                                       # the machine saw liftoff
+    out += cycles(port, clock, 7)
     assert port.launched
     assert all(s.euler_rad is not None for s in out[:10])          # on the pad: the chip's angles
-    boost = [s for s in out if s.accel_mps2[0] > 3 * G]            # (clipped at 4 g by the chip)
+    boost = [s for s in out[33:] if s.accel_mps2[0] > 3 * G]       # (clipped at 4 g by the chip)
     assert boost and all(s.euler_rad is None and s.usable for s in boost)

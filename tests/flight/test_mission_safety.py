@@ -11,7 +11,7 @@ import yaml
 
 from falco_fsw import config
 from falco_fsw.flight.arming import ScriptedSwitch
-from falco_fsw.flight.sil import build_sil
+from falco_fsw.app.sil import build_sil
 from falco_fsw.flight.state_machine import Mode
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -35,7 +35,8 @@ def _run_until(m, mode, limit_s=60.0):
 def test_an_arm_request_during_the_descent_is_refused_and_no_pad_follows_the_landing(tmp_path):
     """Accepted, it armed the MSP430 under the parachute, and the reset to SAFE after the
     landing went straight on to PAD: armed on the ground with no flight log open."""
-    m = build_sil(_short_descent_cfg(), log_dir=str(tmp_path), say=lambda s: None)
+    sil = build_sil(_short_descent_cfg(), log_dir=str(tmp_path), say=lambda s: None)
+    m = sil.mission
     m.stop_when_landed = False
     _run_until(m, Mode.DESCENT)
     n_transitions = len([e for e in m.events if e["kind"] == "transition"])
@@ -46,7 +47,7 @@ def test_an_arm_request_during_the_descent_is_refused_and_no_pad_follows_the_lan
                and not e["cause"].startswith("disarmed")]
     assert refused and "flight in progress (DESCENT)" in refused[0]["cause"]
     later = [e["to_mode"] for e in m.events if e["kind"] == "transition"][n_transitions:]
-    assert "PAD" not in later and not m.emulator.armed
+    assert "PAD" not in later and not sil.emulator.armed
 
 
 # ---------------------------------------------------------------- the flight log on a full disk
@@ -113,7 +114,8 @@ def test_a_failing_report_at_the_descent_still_disarms_and_no_pad_follows(tmp_pa
     """The operator's output failing (stdout a broken pipe) as DESCENT is entered skipped
     the disarm that follows it: the MSP430 stayed armed, the software arming too, and the
     reset to SAFE after the landing went on to PAD without a new arming."""
-    m = build_sil(_short_descent_cfg(), log_dir=str(tmp_path), say=lambda s: None)
+    sil = build_sil(_short_descent_cfg(), log_dir=str(tmp_path), say=lambda s: None)
+    m = sil.mission
     m.stop_when_landed = False
 
     def say(text):
@@ -122,7 +124,7 @@ def test_a_failing_report_at_the_descent_still_disarms_and_no_pad_follows(tmp_pa
     m.say = say
     _run_until(m, Mode.DESCENT)
     m.executive.run(max_cycles=5)
-    assert not m.arming.sw_armed and not m.emulator.armed
+    assert not m.arming.sw_armed and not sil.emulator.armed
     n = len(_transitions(m))
     m.executive.run(max_cycles=int(30.0 / DT))          # the landing, and long after it
     m.shutdown("test over")
@@ -132,9 +134,10 @@ def test_a_failing_report_at_the_descent_still_disarms_and_no_pad_follows(tmp_pa
 def test_a_glue_fault_on_the_pad_ends_the_flight_and_its_log(tmp_path):
     """Like the machine's own PAD -> SAFE: valves shut, disarmed, the log closed (it
     stayed open, and the next arming would have written into it)."""
-    m = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None, pad_s=5.0)
+    sil = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None, pad_s=5.0)
+    m = sil.mission
     _run_until(m, Mode.PAD, limit_s=20.0)
-    real = m.monitor.supply_pressure_pa
+    real = m.link.supply_pressure_pa
     calls = []
 
     def broken_once():
@@ -142,9 +145,9 @@ def test_a_glue_fault_on_the_pad_ends_the_flight_and_its_log(tmp_path):
         if len(calls) == 1:
             raise ZeroDivisionError("a bug")
         return real()
-    m.monitor.supply_pressure_pa = broken_once
+    m.link.supply_pressure_pa = broken_once
     m.executive.run(max_cycles=10)
-    assert m.machine.mode is Mode.SAFE and not m.arming.sw_armed and not m.emulator.armed
+    assert m.machine.mode is Mode.SAFE and not m.arming.sw_armed and not sil.emulator.armed
     assert m.log is None                                 # the flight is over: its log closed
     from falco_fsw.flight import flightlog
     d = flightlog.read(m.logs[0])
@@ -154,7 +157,8 @@ def test_a_glue_fault_on_the_pad_ends_the_flight_and_its_log(tmp_path):
 
 
 def test_the_reset_to_safe_after_a_flight_is_a_logged_transition(tmp_path):
-    m = build_sil(_short_descent_cfg(), log_dir=str(tmp_path), say=lambda s: None)
+    sil = build_sil(_short_descent_cfg(), log_dir=str(tmp_path), say=lambda s: None)
+    m = sil.mission
     m.stop_when_landed = False
     _run_until(m, Mode.LANDED)
     m.executive.run(max_cycles=int(2.0 / DT))
@@ -206,7 +210,8 @@ def test_a_cycle_that_stalls_in_its_imu_read_does_not_reopen_the_valves_after_th
     """The I2C read hangs 300 ms mid-RCS: the MSP430's failsafe shuts the valves after
     100 ms; the stalled cycle then commanded them open again (one more cycle of full
     duty) before the next cycle saw the stall and went SAFE."""
-    m = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None, pad_s=0.5)
+    sil = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None, pad_s=0.5)
+    m = sil.mission
     _run_until(m, Mode.RCS, limit_s=40.0)
     m.executive.run(max_cycles=10)
     real = m.tap.port.read
@@ -221,8 +226,8 @@ def test_a_cycle_that_stalls_in_its_imu_read_does_not_reopen_the_valves_after_th
     m.executive.run(max_cycles=10)
     m.shutdown("test over")
     assert m.machine.mode is Mode.SAFE and "overruns" in m.machine.state.reason
-    fired = [t for t in m.duty_log.failsafe_times if t > hang["t"]]
-    assert fired and m.duty_log.open_after(fired[0]) == []
+    fired = [t for t in sil.probe.failsafe_times if t > hang["t"]]
+    assert fired and sil.probe.open_after(fired[0]) == []
 
 
 def test_the_log_writer_survives_an_unexpected_error_and_keeps_writing(tmp_path):
@@ -262,13 +267,14 @@ def test_an_msp430_armed_without_the_services_arming_is_disarmed(tmp_path):
     """The start-up DISARM lost (a predecessor killed mid-frame, line noise), or another
     process on the UART arming it: the MSP430 stayed armed, its buzzer warning spent,
     while the service showed SAFE and disarmed."""
-    m = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None)
+    sil = build_sil(CFG, log_dir=str(tmp_path), say=lambda s: None)
+    m = sil.mission
     m.sources = []                                   # nobody arms the flight software
     m.executive.run(max_cycles=5)
     m.link.arm()                                     # someone else arms the MSP430
     warning = int((CFG.link.arm_warning_s + 1.0) / DT)
     m.executive.run(max_cycles=warning)
-    assert not m.emulator.armed and m.machine.mode is Mode.SAFE and not m.arming.sw_armed
+    assert not sil.emulator.armed and m.machine.mode is Mode.SAFE and not m.arming.sw_armed
     noted = [e for e in m.events if e["kind"] == "arming" and "without an arming" in e["cause"]]
     assert len(noted) == 1
     m.shutdown("test over")

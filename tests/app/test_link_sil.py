@@ -9,57 +9,60 @@ import numpy as np
 import pytest
 
 from falco_fsw import config
-from falco_fsw.flight.ports import ValvePort
+from falco_fsw.app.link import emulated_link
+from falco_fsw.app.scenarios import fly, run_scenario
+from falco_fsw.app.sil import SupplyAdc, build_sil
+from falco_fsw.drivers.valve_link import ValveLink
+from falco_fsw.flight.ports import ValveLinkPort
 from falco_fsw.sim.clock import SimClock
-from falco_fsw.sim.harness import build_ports
-from falco_fsw.sim.msp430 import LinkedValvePort
+from falco_fsw.sim.msp430_model import InProcessMsp430
 from falco_fsw.sim.report import build_report
-from falco_fsw.sim.scenarios import run_scenario
-from falco_fsw.sim.world import InProcessValvePort, World
+from falco_fsw.sim.world import World
 
 
 def _with_link(cfg, mode):
     return dataclasses.replace(cfg, link=dataclasses.replace(cfg.link, sim_valves=mode))
 
 
-def test_config_chooses_the_valve_path():
+def test_config_chooses_the_valve_path(tmp_path):
     cfg = config.load()
     assert cfg.link.sim_valves == "in-process"
-    for mode, kind in (("in-process", InProcessValvePort), ("emulator", LinkedValvePort)):
-        world = World(cfg, 1)
-        clock = SimClock()
-        clock.add(world)
-        _, valves = build_ports(_with_link(cfg, mode), world, clock, 1)
-        assert isinstance(valves, kind) and isinstance(valves, ValvePort)
-        if mode == "emulator":
-            assert valves.emulator.armed          # armed on the pad, before t0
-            valves.close()
+    for mode, kind in (("in-process", InProcessMsp430), ("emulator", ValveLink)):
+        sil = build_sil(cfg, valves=mode, record=False, say=lambda s: None)
+        assert isinstance(sil.link, kind) and isinstance(sil.link, ValveLinkPort)
+        assert (sil.emulator is not None) == (mode == "emulator")
+        sil.mission.shutdown("test over")
 
 
 def test_the_world_feels_what_the_core_applied_when_it_applied_it():
     cfg = _with_link(config.load(), "emulator")
     world = World(cfg, 1)
     clock = SimClock()
-    clock.add(world)                              # registered first, as scenarios.fly does
-    _, valves = build_ports(cfg, world, clock, 1)
+    em = emulated_link(cfg.link, clock, sink=world.apply_duties, driven=world)   # the world steps in the core's tick
+    clock.add(SupplyAdc(world, em.emulator, cfg.link))
+    link, emu = em.link, em.emulator
     try:
-        valves.command(np.array([600, 700, 800, 900]))
+        link.arm()
+        emu.run_offclock(int(round(emu.arm_warning_s * 1e3)) + 5, host=link.poll)   # the buzzer, on the pad
+        link.poll()
+        assert emu.armed
+        link.command(np.array([600, 700, 800, 900]))
         clock.advance(0.001)                      # 15 bytes take 1.3 ms on the wire
-        assert not world.duties.any() and not valves.emulator.duties.any()
+        assert not world.duties.any() and not emu.duties.any()
         clock.advance(0.001)
-        assert list(valves.emulator.duties) == [600, 700, 800, 900]
+        assert list(emu.duties) == [600, 700, 800, 900]
         assert list(world.duties) == [600, 700, 800, 900]
         assert world.t == pytest.approx(clock.now())
         clock.advance(0.2)                        # silence: the firmware's failsafe, felt by the world
-        valves.link.poll()
-        assert not world.duties.any() and valves.link.failsafe
-        assert valves.link.telemetry.uptime_ms >= valves.emulator.arm_warning_s * 1e3 + 150
-        assert valves.emulator.bytes_lost == 0 and valves.link.decoder.resyncs == 0
+        link.poll()
+        assert not world.duties.any() and link.failsafe
+        assert link.telemetry.uptime_ms >= emu.arm_warning_s * 1e3 + 150
+        assert emu.bytes_lost == 0 and link.decoder.resyncs == 0
         # the supply pressure went through the ADC counts and back
         p_world = world.supply.pressure(world.t)
-        assert valves.link.supply_pressure_pa() == pytest.approx(p_world, abs=cfg.link.pressure_pa_per_count)
+        assert link.supply_pressure_pa() == pytest.approx(p_world, abs=cfg.link.pressure_pa_per_count)
     finally:
-        valves.close()
+        em.close()
 
 
 def _flatten(d, prefix=""):
@@ -96,10 +99,9 @@ def test_falco_sim_report_is_unchanged_in_meaning_with_the_link_in_the_loop():
 
 def test_the_link_in_the_loop_is_deterministic():
     """Lock step through a real pty: the same seed flies the same flight, to the bit."""
-    from falco_fsw.sim.scenarios import fly
     cfg = _with_link(config.load(), "emulator")
-    a = fly(cfg, "paper-fig16", seed=2, rcs=True)
-    b = fly(cfg, "paper-fig16", seed=2, rcs=True)
+    a = fly(cfg, "paper-flight", seed=2, rcs=True)
+    b = fly(cfg, "paper-flight", seed=2, rcs=True)
     assert a.summary == b.summary
     assert np.array_equal(a.series["thrust_applied"], b.series["thrust_applied"])
     assert a.series["thrust_applied"].any()
