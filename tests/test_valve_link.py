@@ -174,6 +174,27 @@ def test_bad_frames_never_change_a_duty_and_a_good_one_follows(rig):
     assert rig.link.stats.results.get("stale_seq", 0) >= 15
 
 
+
+def test_a_forged_frame_far_ahead_cannot_lock_out_the_hosts_shut(rig):
+    """Issue 14: one injected VALVE frame 127 ahead of the host's sequence opened every
+    valve, and the host's shuts were refused as stale_seq until the 100 ms failsafe."""
+    rig.arm()
+    for _ in range(5):
+        rig.link.command(np.array([300, 300, 300, 300]))
+        rig.ms(20)
+    forged_seq = (rig.link._seq - 1 + 127) & 0xFF
+    _write_raw(rig, P.encode(forged_seq, P.T_VALVE, P.valve_payload((1023,) * 4)))
+    rig.ms(3)
+    assert list(rig.emu.duties) == [1023] * 4
+    rig.link.shut()
+    rig.ms(3)                                     # the shut's 15 bytes on the wire and one tick
+    assert not rig.emu.duties.any(), "the host's shut did not take effect at once"
+    assert rig.link.last_status.result == P.R_OK and not rig.link.failsafe
+    assert rig.emu.stat("ms_since_command") < 3   # shut by the command, not by the failsafe
+    rig.link.command(np.array([400, 500, 600, 700]))
+    rig.ms(3)
+    assert list(rig.emu.duties) == [400, 500, 600, 700], "the host's stream is not heard after its shut"
+
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(noise=st.lists(st.binary(min_size=1, max_size=64), min_size=1, max_size=6))
 def test_noise_on_the_wire_never_opens_a_valve(noise):

@@ -121,6 +121,7 @@ static void send_telemetry(void)
 static uint8_t valve_command(const falco_frame_t *f)
 {
     uint16_t d[FALCO_FW_N_VALVES];
+    uint16_t any = 0;
     uint8_t v;
     if (f->len != FALCO_LEN_VALVE)
         return FALCO_R_BAD_LENGTH;
@@ -128,11 +129,15 @@ static uint8_t valve_command(const falco_frame_t *f)
         d[v] = falco_get16(f->payload + 2u * v);
         if (d[v] > FALCO_FW_DUTY_MAX)
             return FALCO_R_BAD_VALUE;     /* the whole frame is refused */
+        any |= d[v];
     }
     /* Duplicates never count; an old frame only while a command stream is live, so a
-     * restarted host (seq from 0) is heard once the failsafe has shut the valves. */
-    if (have_seq && (f->seq == last_seq
-                     || (state == ST_ARMED && !failsafe && (uint8_t)(f->seq - last_seq) >= 128u)))
+     * restarted host (seq from 0) is heard once the failsafe has shut the valves.
+     * A shut is exempt: replayed or not it can only close valves, and one forged frame
+     * far ahead in sequence must not make the host's own shuts look old. Accepting it
+     * moves the window to its seq, so the host's commands after its shut are heard. */
+    if (any && have_seq && (f->seq == last_seq
+                            || (state == ST_ARMED && !failsafe && (uint8_t)(f->seq - last_seq) >= 128u)))
         return FALCO_R_STALE_SEQ;
     last_seq = f->seq;
     have_seq = 1;

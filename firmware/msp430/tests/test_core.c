@@ -445,6 +445,58 @@ static void test_telemetry_ping_and_tx_queue(void)
           "what was queued decodes cleanly (%d frames)", rx.status);
 }
 
+/* Issue 14, finding 2: one injected VALVE frame far ahead in sequence must not lock the
+ * host's shuts out until the failsafe. */
+static void test_a_forged_seq_cannot_lock_out_the_hosts_shut(void)
+{
+    uint8_t forged_seq;
+    reset();
+    arm();
+    send_valve(300, 300, 300, 300);
+    forged_seq = (uint8_t)(host_seq + 126u);       /* 127 ahead of the last accepted */
+    {
+        uint8_t keep = host_seq;
+        host_seq = forged_seq;
+        send_valve(1023, 1023, 1023, 1023);
+        host_seq = keep;
+    }
+    CHECK(falco_fw_duty(0) == 1023 && falco_fw_duty(3) == 1023, "the forged frame applied");
+    send_valve(200, 200, 200, 200);
+    drain();
+    CHECK(rx.result == FALCO_R_STALE_SEQ && falco_fw_duty(0) == 1023, "a non-zero command behind it is old");
+    tick(1);
+    send_valve(0, 0, 0, 0);
+    drain();
+    CHECK(rx.result == FALCO_R_OK && all_shut() && !(falco_fw_flags() & FALCO_FLAG_FAILSAFE),
+          "the host's shut applies at once, not by the failsafe (result %u)", rx.result);
+    CHECK(falco_fw_stat(FALCO_STAT_MS_SINCE_COMMAND) == 0, "the shut fed the failsafe timer");
+    send_valve(400, 400, 400, 400);
+    drain();
+    CHECK(rx.result == FALCO_R_OK && falco_fw_duty(0) == 400, "the host's stream is heard again after its shut");
+    /* A shut with a duplicate sequence number still shuts. */
+    host_seq--;
+    send_valve(0, 0, 0, 0);
+    CHECK(all_shut(), "a duplicate shut shuts");
+}
+
+/* DISARM is not sequence-checked: whatever its SEQ (duplicate, far behind), it disarms. */
+static void test_disarm_whatever_its_seq(void)
+{
+    unsigned k;
+    static const uint8_t offsets[] = {0u, 1u, 127u, 128u, 200u, 255u};
+    for (k = 0; k < sizeof offsets; k++) {
+        uint8_t keep;
+        reset();
+        arm();
+        send_valve(700, 700, 700, 700);
+        keep = host_seq;
+        host_seq = (uint8_t)(keep - 1u + offsets[k]);   /* offset 0: the valve frame's own seq */
+        send_empty(FALCO_T_DISARM);
+        drain();
+        CHECK(!falco_fw_armed() && all_shut() && rx.result == FALCO_R_OK, "DISARM at seq offset %u", offsets[k]);
+    }
+}
+
 static void test_soft_channel_limits(void)
 {
     reset();
@@ -467,6 +519,8 @@ int main(int argc, char **argv)
     test_bad_frames_never_change_a_duty();
     test_telemetry_ping_and_tx_queue();
     test_soft_channel_limits();
+    test_a_forged_seq_cannot_lock_out_the_hosts_shut();
+    test_disarm_whatever_its_seq();
     printf("test_core: %d checks, %d failures\n", checks, failures);
     return failures ? 1 : 0;
 }
