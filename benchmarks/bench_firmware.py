@@ -59,17 +59,27 @@ def sizes() -> dict:
     return {"flash": flash, "ram": ram, "sections": sec, "tool": tool}
 
 
-def _frames(n_frames: int) -> tuple[bytes, bytes]:
+def _arm_frame() -> bytes:
     from falco_fsw.drivers import protocol as P
     key = int(_make_var("ARM_KEY", "0x464C4B34"), 0)
-    arm = P.encode(1, P.T_ARM, P.key_payload(key))
+    return P.encode(1, P.T_ARM, P.key_payload(key))
+
+
+def _frames(n_frames: int, session: int) -> bytes:
+    """Valve frames in the armed core's session (another session's are refused)."""
+    from falco_fsw.drivers import protocol as P
     buf = bytearray()
     for k in range(n_frames):
         # n_frames is a multiple of 256: replaying the stream continues the sequence
         # numbers seamlessly (the firmware refuses stale ones)
         d = (k * 37) % 1024
-        buf += P.encode((k + 2) & 0xFF, P.T_VALVE, P.valve_payload((d, 1023 - d, d // 2, 0)))
-    return arm, bytes(buf)
+        buf += P.encode((k + 2) & 0xFF, P.T_VALVE, P.valve_payload((d, 1023 - d, d // 2, 0), session))
+    return bytes(buf)
+
+
+def _session(lib) -> int:
+    from falco_fsw.sim.msp430 import STATS
+    return int(lib.falco_fw_stat(STATS.index("session")))
 
 
 def _core_lib(path: str):
@@ -128,11 +138,12 @@ def run(quick: bool = False) -> dict:
         return out
     n_frames = 256 if quick else 80 * 256
     reps = 3 if quick else 15
-    arm, stream = _frames(n_frames)
+    arm = _arm_frame()
     lib = _core_lib(LIB)
     if not _arm(lib, arm):
         out["rx_ctypes"] = na("the host core did not arm on the arm frame", label="rx byte via ctypes")
         return out
+    stream = _frames(n_frames, _session(lib))
     rx, take = lib.falco_fw_rx_byte, lib.falco_fw_take_tx
     txbuf = ctypes.create_string_buffer(64)
     per_byte = []
@@ -164,20 +175,23 @@ def run(quick: bool = False) -> dict:
             shim.bench_feed.restype = ctypes.c_size_t
             if not _arm(shim, arm):
                 raise RuntimeError("shim core did not arm")
+            shim_stream = _frames(n_frames, _session(shim))
+            shim_rejects0 = shim.falco_fw_stat(5)
             c_only = []
             for _ in range(reps * 4):
                 t0 = now_ns()
-                shim.bench_feed(stream, len(stream))
+                shim.bench_feed(shim_stream, len(shim_stream))
                 c_only.append((now_ns() - t0) / len(stream))
             out["rx_c_only"] = summary(c_only, "ns", 1.0, label="host core per byte, C loop (the core's own work)")
             shim_ok = shim.falco_fw_stat(0)
+            shim_rejects = shim.falco_fw_stat(5) - shim_rejects0
         except Exception as exc:
             out["rx_c_only"] = na(f"shim build/run failed: {exc}", label="host core per byte, C loop")
-            shim_ok = None
+            shim_ok = shim_rejects = None
     # FRAMES_OK is a 16-bit counter on the chip: compare modulo 2^16
     out["_meta"].update({"stream_bytes": len(stream), "frames": n_frames,
                          "all_frames_accepted_ctypes": (frames_ok - reps * n_frames) % 65536 == 0,
                          "frames_ok_ctypes": frames_ok,
-                         "rejects_ctypes": rejects, "frames_ok_shim": shim_ok,
+                         "rejects_ctypes": rejects, "frames_ok_shim": shim_ok, "rejects_shim": shim_rejects,
                          "uart_byte_time_us_at_115200": round(1e6 * 10 / 115200, 1)})
     return out

@@ -42,7 +42,7 @@ class PtyFrameValves:
     def command(self, duty_counts) -> None:
         self.seq = (self.seq + 1) & 0xFF
         p = self._p
-        self.ser.write(p.encode(self.seq, p.T_VALVE, p.valve_payload(duty_counts)))
+        self.ser.write(p.encode(self.seq, p.T_VALVE, p.valve_payload(duty_counts, 0)))
         self.commands += 1
 
     def shut(self) -> None:

@@ -48,6 +48,8 @@ def test_quick_run_writes_every_figure_with_median_p99_and_n(tmp_path):
     fw = res["firmware"]
     assert fw["flash"]["value"] <= 4096 and fw["ram"]["value"] <= 256
     assert fw["_meta"]["frames_ok_shim"] > 0
+    # what is timed is the accepted path: every valve frame applied, none refused
+    assert fw["_meta"]["rejects_ctypes"] == 0 and fw["_meta"]["rejects_shim"] == 0
 
 
 def test_table_shows_not_available_with_its_reason():

@@ -21,6 +21,7 @@ import pytest
 from falco_fsw import config
 from falco_fsw.cli import main
 from falco_fsw.commands import log as logcmd
+from falco_fsw.drivers import protocol as P
 from falco_fsw.flight import flightlog
 from falco_fsw.flight.service import Notifier
 from falco_fsw.flight.sil import SilFaults, build_sil
@@ -167,9 +168,9 @@ def _fault_time(m, name):
 
 
 # The MSP430 counts its failsafe from the last valve frame it received: a frame the loop
-# wrote just before the fault is on the wire for 15 bytes at 115200 8N1 (1.3 ms), and the
+# wrote just before the fault is on the wire for 16 bytes at 115200 8N1 (1.4 ms), and the
 # firmware ticks at 1 ms.
-FRAME_S = 15 * 10 / CFG.link.baud
+FRAME_S = (P.OVERHEAD + P.PAYLOAD_LEN[P.T_VALVE]) * 10 / CFG.link.baud
 
 
 def _failsafe_fired(m, t_fault):

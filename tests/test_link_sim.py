@@ -44,7 +44,7 @@ def test_the_world_feels_what_the_core_applied_when_it_applied_it():
     _, valves = build_ports(cfg, world, clock, 1)
     try:
         valves.command(np.array([600, 700, 800, 900]))
-        clock.advance(0.001)                      # 15 bytes take 1.3 ms on the wire
+        clock.advance(0.001)                      # 16 bytes take 1.4 ms on the wire
         assert not world.duties.any() and not valves.emulator.duties.any()
         clock.advance(0.001)
         assert list(valves.emulator.duties) == [600, 700, 800, 900]

@@ -66,7 +66,7 @@ def test_failsafe_tick_by_tick_on_the_host_core(core):
     for _ in range(round(cfg.arm_warning_s * 1e3)):
         core.falco_fw_tick_1ms()
     assert core.falco_fw_armed()
-    _frame_in(core, 1, P.T_VALVE, P.valve_payload((500, 600, 700, 800)))
+    _frame_in(core, 1, P.T_VALVE, P.valve_payload((500, 600, 700, 800), core.falco_fw_stat(STATS.index("session"))))
     failsafe_ticks = round(cfg.failsafe_s * 1e3)
     for tick in range(1, failsafe_ticks):
         core.falco_fw_tick_1ms()

@@ -93,18 +93,26 @@ def test_encode_refuses_what_cannot_be_framed():
     with pytest.raises(P.ProtocolError):
         P.encode(0, P.T_VALVE, bytes(33))
     with pytest.raises(P.ProtocolError, match="0..1023"):
-        P.valve_payload((0, 0, 0, 1024))
+        P.valve_payload((0, 0, 0, 1024), 0)
     with pytest.raises(P.ProtocolError, match="4 duties"):
-        P.valve_payload((0, 0, 0))
-    with pytest.raises(P.ProtocolError, match="needs 8 payload bytes"):
-        P.decode_message(P.Frame(0, P.T_VALVE, b"\0"))
+        P.valve_payload((0, 0, 0), 0)
+    with pytest.raises(P.ProtocolError, match="session 256"):
+        P.valve_payload((0, 0, 0, 0), 256)
+    with pytest.raises(P.ProtocolError, match="needs 9 payload bytes"):
+        P.decode_message(P.Frame(0, P.T_VALVE, bytes(8)))     # the 1.0 layout, without a session
+    with pytest.raises(P.ProtocolError, match="needs 12 payload bytes"):
+        P.decode_message(P.Frame(0, P.T_STATUS, bytes(11)))
 
 
-def test_valve_payloads_never_hold_a_sync_pair():
+def test_valve_payloads_hold_a_sync_pair_only_too_late_for_an_embedded_frame():
     # docs/protocol.md: a host frame cannot carry an embedded frame that would win the race.
+    # The duties' high bytes are <= 3, so only the session byte, the last of the payload,
+    # can be A5; a pair starting there leaves 3 bytes of the frame, less than a frame's 7.
     for d in range(0, 1024):
-        p = P.valve_payload((d, d, 1023 - d, d))
-        assert b"\xa5\x5a" not in p
+        for s in (0, 0x5A, 0xA5, 255):
+            frame = P.encode(d & 0xFF, P.T_VALVE, P.valve_payload((d, d, 1023 - d, d), s))
+            at = frame.find(b"\xa5\x5a", 1)
+            assert at < 0 or len(frame) - at < P.OVERHEAD, (d, s, frame.hex())
 
 
 # ------------------------------------------------------------------ fuzzing

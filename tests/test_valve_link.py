@@ -63,7 +63,7 @@ def test_firmware_constants_match_the_configuration(rig):
     pong = rig.link.last_pong
     assert pong.arm_warning_ms == round(cfg.arm_warning_s * 1e3)
     assert pong.failsafe_ms == round(cfg.failsafe_s * 1e3)
-    assert pong.fw_version_str == "1.0"
+    assert pong.fw_version_str == "1.1" and pong.fw_version >= P.FW_VERSION_MIN
 
 
 def test_arming_takes_the_warning_and_disarm_shuts(rig):
@@ -114,7 +114,7 @@ def test_link_silence_shuts_every_valve_within_100ms_end_to_end(rig):
         rig.ms(20)
     t_write = rig.clock.now()
     rig.link.command(np.array([510, 610, 710, 810]))
-    arrival = _last_byte_arrival(t_write, 15)
+    arrival = _last_byte_arrival(t_write, P.OVERHEAD + P.PAYLOAD_LEN[P.T_VALVE])
     t_open = t_shut = None
     while rig.clock.now() - t_write < 0.2:
         rig.ms(1)
@@ -128,6 +128,9 @@ def test_link_silence_shuts_every_valve_within_100ms_end_to_end(rig):
     assert 0.099 <= t_shut - arrival <= 0.101, t_shut - arrival
     rig.ms(200)
     assert not rig.emu.duties.any() and rig.link.failsafe        # stays shut until the next command
+    rig.link.command(np.array([520, 0, 0, 0]))   # of the session before the failsafe: refused
+    rig.ms(3)
+    assert not rig.emu.duties.any() and rig.link.last_status.result == P.R_STALE_SESSION
     rig.link.command(np.array([520, 0, 0, 0]))
     rig.ms(3)
     assert rig.emu.duties[0] == 520
@@ -143,7 +146,7 @@ def test_bad_frames_never_change_a_duty_and_a_good_one_follows(rig):
     rig.link.command(np.array([300, 400, 500, 600]))
     rig.ms(3)
     good = list(rig.emu.duties)
-    frame = P.encode(200, P.T_VALVE, P.valve_payload((1, 2, 3, 4)))
+    frame = P.encode(200, P.T_VALVE, P.valve_payload((1, 2, 3, 4), rig.link.session))
     rng = np.random.default_rng(9)
     for k in range(60):
         rig.link.command(np.array(good))         # keep the failsafe away; good traffic interleaved
@@ -156,7 +159,8 @@ def test_bad_frames_never_change_a_duty_and_a_good_one_follows(rig):
         elif kind == 2:
             bad = bytearray(rng.integers(0, 256, int(rng.integers(1, 60))).astype(np.uint8).tobytes())
         else:
-            bad = bytearray(P.encode(rig.link._seq - 1 & 0xFF, P.T_VALVE, P.valve_payload((9, 9, 9, 9))))
+            bad = bytearray(P.encode(rig.link._seq - 1 & 0xFF, P.T_VALVE, P.valve_payload((9, 9, 9, 9),
+                                                                                          rig.link.session)))
         _write_raw(rig, bytes(bad))              # kind 3: the seq of the last accepted frame: a duplicate
         rig.ms(3)
         assert list(rig.emu.duties) == good, (k, bytes(bad).hex())
@@ -183,17 +187,72 @@ def test_a_forged_frame_far_ahead_cannot_lock_out_the_hosts_shut(rig):
         rig.link.command(np.array([300, 300, 300, 300]))
         rig.ms(20)
     forged_seq = (rig.link._seq - 1 + 127) & 0xFF
-    _write_raw(rig, P.encode(forged_seq, P.T_VALVE, P.valve_payload((1023,) * 4)))
+    # the worst case: the forger knows the session (it is in every STATUS)
+    _write_raw(rig, P.encode(forged_seq, P.T_VALVE, P.valve_payload((1023,) * 4, rig.link.session)))
     rig.ms(3)
     assert list(rig.emu.duties) == [1023] * 4
     rig.link.shut()
-    rig.ms(3)                                     # the shut's 15 bytes on the wire and one tick
+    rig.ms(3)                                     # the shut's 16 bytes on the wire and one tick
     assert not rig.emu.duties.any(), "the host's shut did not take effect at once"
     assert rig.link.last_status.result == P.R_OK and not rig.link.failsafe
     assert rig.emu.stat("ms_since_command") < 3   # shut by the command, not by the failsafe
     rig.link.command(np.array([400, 500, 600, 700]))
     rig.ms(3)
     assert list(rig.emu.duties) == [400, 500, 600, 700], "the host's stream is not heard after its shut"
+
+
+def _host_valve_frames(rig) -> list[bytes]:
+    """The VALVE frames the host wrote so far, as the MSP430's UART received them."""
+    out = []
+    for f in P.Decoder().feed(bytes(rig.emu.rx_log)):
+        if f.type == P.T_VALVE:
+            out.append(P.encode(f.seq, f.type, f.payload))
+    return out
+
+
+def test_a_frame_recorded_before_a_failsafe_never_reopens_a_valve_after_it(rig):
+    """Issue 14: after a failsafe a replayed old VALVE frame was accepted and re-opened a
+    valve. Recorded on the wire while the host commanded, replayed once the host fell
+    silent and the failsafe shut everything: refused, every valve stays shut."""
+    rig.arm()
+    for k in range(40):
+        rig.link.command(np.array([600 + k, 0, 0, 0]))
+        rig.ms(20)
+    recorded = [f for f in _host_valve_frames(rig) if any(P.decode_message(P.Decoder().feed(f)[0]).duties)]
+    assert len(recorded) >= 40 and rig.emu.duties[0] == 639
+    rig.ms(150)                                   # the host falls silent: failsafe
+    assert not rig.emu.duties.any() and rig.emu.flags & P.F_FAILSAFE
+    for frame in recorded[-20:] + recorded[:20]:  # the latest first: they are ahead of nothing now
+        _write_raw(rig, frame)
+        rig.ms(3)
+        assert not rig.emu.duties.any(), f"replayed {frame.hex()} re-opened a valve"
+    assert rig.link.stats.results.get("stale_session", 0) == 40
+    # The live host: at most one command refused, the next one is applied.
+    applied = None
+    for n in range(1, 3):
+        rig.link.command(np.array([700, 0, 0, 0]))
+        rig.ms(3)
+        if rig.emu.duties[0] == 700:
+            applied = n
+            break
+    assert applied is not None and applied <= 2
+
+
+def test_after_a_failsafe_the_hosts_first_command_is_refused_and_the_next_applies(rig):
+    rig.arm()
+    rig.link.command(np.array([500, 500, 500, 500]))
+    rig.ms(3)
+    before = rig.link.session
+    rig.ms(150)                                   # silence: the MSP430 fails safe, a new session
+    assert not rig.emu.duties.any()
+    rig.link.command(np.array([510, 510, 510, 510]))
+    rig.ms(3)
+    assert not rig.emu.duties.any()
+    assert rig.link.last_status.result == P.R_STALE_SESSION and rig.link.session != before
+    rig.link.command(np.array([520, 520, 520, 520]))
+    rig.ms(3)
+    assert list(rig.emu.duties) == [520] * 4 and rig.link.last_status.result == P.R_OK
+    assert not rig.link.failsafe
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(noise=st.lists(st.binary(min_size=1, max_size=64), min_size=1, max_size=6))
@@ -273,7 +332,8 @@ def test_loop_url_carries_exactly_the_frames():
     link.command([1.0, 2.0, 3.0, 4.0])
     link.shut()
     got = P.Decoder().feed(bytes(tap.log))
-    assert [P.decode_message(f) for f in got] == [(0, 310, 1020, 1023), (1, 2, 3, 4), (0, 0, 0, 0)]
+    assert [P.decode_message(f) for f in got] == [P.Valve(d, 0) for d in ((0, 310, 1020, 1023), (1, 2, 3, 4),
+                                                                          (0, 0, 0, 0))]
     assert [f.seq for f in got] == [0, 1, 2]
     # our own frames come back on loop://: decoded, and counted as not the MSP430's
     assert link.decoder.frames_ok == 3 and link.stats.unexpected_frames == 3 and link.telemetry is None
@@ -287,7 +347,7 @@ def test_bad_duties_are_counted_and_sent_as_all_shut(bad):
     link.command(np.array([500, 500, 500, 500]))
     link.command(bad)                              # must not raise
     frames = P.Decoder().feed(bytes(tap.log))
-    assert P.decode_message(frames[-1]) == (0, 0, 0, 0)
+    assert P.decode_message(frames[-1]) == P.Valve((0, 0, 0, 0), 0)
     assert link.stats.bad_commands == 1
 
 
@@ -317,7 +377,7 @@ def test_writes_never_block_and_a_newer_command_replaces_a_queued_one():
     for _ in range(20):
         link.poll()
     frames = P.Decoder().feed(bytes(port.out))
-    assert [P.decode_message(f) for f in frames] == [(300, 300, 300, 300), KEY]
+    assert [P.decode_message(f) for f in frames] == [P.Valve((300, 300, 300, 300), 0), KEY]
 
 
 class _BrokenPort:
@@ -353,7 +413,7 @@ def test_bench_link_sim_command(capsys):
     rc = main(["bench", "link", "--sim", "--count", "5"])
     out = capsys.readouterr().out
     assert rc == 0, out
-    assert "ping round trip: median" in out and "(5/5 answered)" in out and "firmware 1.0" in out
+    assert "ping round trip: median" in out and "(5/5 answered)" in out and "firmware 1.1" in out
 
 
 def test_bench_link_reports_a_config_the_firmware_disagrees_with(tmp_path, capsys):
@@ -367,6 +427,42 @@ def test_bench_link_reports_a_config_the_firmware_disagrees_with(tmp_path, capsy
     out = capsys.readouterr().out
     assert rc == 1 and "MISMATCH: link.arm_warning_s is 5.0 s but the firmware warns 7000 ms" in out
 
+
+class _OldMsp430:
+    """A port that answers PING with the PONG of firmware 1.0 (no session byte)."""
+
+    def __init__(self):
+        self.incoming = bytearray()
+        self.seq = 0
+
+    @property
+    def in_waiting(self):
+        return len(self.incoming)
+
+    def read(self, n):
+        out = bytes(self.incoming[:n])
+        del self.incoming[:n]
+        return out
+
+    def write(self, data):
+        for f in P.Decoder().feed(bytes(data)):
+            if f.type == P.T_PING:
+                self.incoming += P.encode_pong(self.seq, P.Pong(P.decode_message(f), 0x0100, 7000, 100))
+                self.seq += 1
+        return len(data)
+
+    def close(self):
+        pass
+
+
+def test_an_msp430_older_than_the_protocol_is_named_a_mismatch():
+    from falco_fsw.drivers.link_bench import config_mismatches, measure
+    link = ValveLink(_OldMsp430())
+    r = measure(link, 2, telemetry_wait_s=0.0)
+    assert r["answered"] == 2 and r["fw_version"] == "1.0"
+    problems = config_mismatches(r, config.load().link)
+    assert any("firmware 1.0 is older than 1.1" in p and "reflash" in p for p in problems), problems
+    assert config_mismatches({**r, "fw_version_raw": P.FW_VERSION_MIN}, config.load().link) == []
 
 def test_bench_link_without_an_msp430_says_so(capsys):
     from falco_fsw.cli import main

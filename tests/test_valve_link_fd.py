@@ -58,9 +58,9 @@ def test_frames_out_and_in_through_the_descriptor(pty_link):
     link.command([1, 2, 3, 1023])
     link.shut()
     got = P.Decoder().feed(_drain(master))
-    assert [P.decode_message(f) for f in got] == [(1, 2, 3, 1023), (0, 0, 0, 0)]
+    assert [P.decode_message(f) for f in got] == [P.Valve((1, 2, 3, 1023), 0), P.Valve((0, 0, 0, 0), 0)]
     # the MSP430's answer, split across two polls, and a telemetry frame
-    st = P.encode_status(9, P.Status(P.F_ARMED, P.R_OK, 1, (0, 0, 0, 0)))
+    st = P.encode_status(9, P.Status(P.F_ARMED, P.R_OK, 1, (0, 0, 0, 0), 0x33))
     os.write(master, st[:4])
     assert link.poll() == []
     tm = P.encode_telemetry(10, P.Telemetry(P.F_ARMED, 1, (0, 0, 0, 0), 2, 0, 0, 0, (512, 513),
@@ -72,6 +72,12 @@ def test_frames_out_and_in_through_the_descriptor(pty_link):
     assert link.stats.read_errors == 0 and link.stats.write_errors == 0
     assert link.poll() == []                 # nothing waiting: no error either
     assert link.stats.read_errors == 0
+    # the session the STATUS named goes into every command after it, shuts included
+    assert link.session == 0x33 and link.stats.session_changes == 1
+    link.command([5, 0, 0, 0])
+    link.shut()
+    assert [P.decode_message(f) for f in P.Decoder().feed(_drain(master))] == [
+        P.Valve((5, 0, 0, 0), 0x33), P.Valve((0, 0, 0, 0), 0x33)]
 
 
 def test_a_full_pty_never_blocks_and_keeps_only_the_newest_command(pty_link):
@@ -95,4 +101,4 @@ def test_a_full_pty_never_blocks_and_keeps_only_the_newest_command(pty_link):
             break
         data += more
     frames = P.Decoder().feed(data)
-    assert P.decode_message(frames[-1]) == (7, 7, 7, 7)
+    assert P.decode_message(frames[-1]) == P.Valve((7, 7, 7, 7), 0)

@@ -43,20 +43,24 @@ def _fields(msg) -> str:
 def frames() -> list[tuple[str, bytes]]:
     tm = P.Telemetry(flags=P.F_ARMED | P.F_FAILSAFE, last_seq=200, duties=(0, 310, 1023, 512),
                      frames_ok=65535, crc_errors=3, resyncs=2, rejects=1, pressure_adc=(0, 1023),
-                     fw_version=0x0100, uptime_ms=123456789, arm_remaining_ms=0, tx_dropped=7)
+                     fw_version=0x0101, uptime_ms=123456789, arm_remaining_ms=0, tx_dropped=7)
     return [
-        ("valve_zero", P.encode(0, P.T_VALVE, P.valve_payload((0, 0, 0, 0)))),
-        ("valve_mixed", P.encode(7, P.T_VALVE, P.valve_payload((100, 310, 1020, 1023)))),
-        ("valve_seq255", P.encode(255, P.T_VALVE, P.valve_payload((1, 2, 3, 4)))),
+        ("valve_zero", P.encode(0, P.T_VALVE, P.valve_payload((0, 0, 0, 0), 0))),
+        ("valve_mixed", P.encode(7, P.T_VALVE, P.valve_payload((100, 310, 1020, 1023), 42))),
+        ("valve_seq255", P.encode(255, P.T_VALVE, P.valve_payload((1, 2, 3, 4), 255))),
         ("arm_key", P.encode(1, P.T_ARM, P.key_payload(0x464C4B34))),
         ("disarm", P.encode(2, P.T_DISARM)),
         ("ping", P.encode(3, P.T_PING, P.key_payload(0xDEADBEEF))),
-        # Payload bytes equal to the sync bytes must not confuse the decoder.
-        ("valve_sync_inside", P.encode(0xA5, P.T_VALVE, bytes((0xA5, 0x00, 0x5A, 0x00, 0xA5, 0x02, 0x5A, 0x01)))),
-        ("status", P.encode_status(9, P.Status(P.F_ARMED, P.R_OK, 7, (100, 310, 1020, 1023)))),
-        ("status_reject", P.encode_status(10, P.Status(0, P.R_BAD_KEY, 1, (0, 0, 0, 0)))),
+        # Payload bytes equal to the sync bytes must not confuse the decoder (the session
+        # byte is the one payload byte that can be A5 in a real VALVE frame).
+        ("valve_sync_inside", P.encode(0xA5, P.T_VALVE, bytes((0xA5, 0x00, 0x5A, 0x00, 0xA5, 0x02, 0x5A, 0x01,
+                                                               0xA5)))),
+        ("status", P.encode_status(9, P.Status(P.F_ARMED, P.R_OK, 7, (100, 310, 1020, 1023), 42))),
+        ("status_reject", P.encode_status(10, P.Status(0, P.R_BAD_KEY, 1, (0, 0, 0, 0), 0))),
+        ("status_stale_session", P.encode_status(13, P.Status(P.F_ARMED | P.F_FAILSAFE, P.R_STALE_SESSION, 8,
+                                                              (0, 0, 0, 0), 43))),
         ("telemetry", P.encode_telemetry(11, tm)),
-        ("pong", P.encode_pong(12, P.Pong(0xDEADBEEF, 0x0100, 7000, 100))),
+        ("pong", P.encode_pong(12, P.Pong(0xDEADBEEF, 0x0101, 7000, 100))),
     ]
 
 

@@ -56,6 +56,7 @@ def measure(link, count: int = 50, timeout_s: float = 0.2, pump: Optional[Callab
         "rtt_max_ms": 1e3 * max(rtts) if rtts else None,
         "rtt_min_ms": 1e3 * min(rtts) if rtts else None,
         "fw_version": pong.fw_version_str if pong else None,
+        "fw_version_raw": pong.fw_version if pong else None,
         "arm_warning_ms": pong.arm_warning_ms if pong else None,
         "failsafe_ms": pong.failsafe_ms if pong else None,
         "msp430": None if tm is None else {
@@ -69,7 +70,13 @@ def measure(link, count: int = 50, timeout_s: float = 0.2, pump: Optional[Callab
 
 
 def config_mismatches(report: dict, cfg_link) -> list[str]:
+    from falco_fsw.drivers.protocol import FW_VERSION_MIN, version_str
     out = []
+    v = report.get("fw_version_raw")
+    if v is not None and v < FW_VERSION_MIN:
+        out.append(f"the MSP430's firmware {version_str(v)} is older than {version_str(FW_VERSION_MIN)}, which "
+                   "this software speaks (valve frames carry a session byte): it refuses every valve command; "
+                   "reflash it (make -C firmware/msp430 flash)")
     w = report.get("arm_warning_ms")
     if w is not None and abs(w - 1e3 * cfg_link.arm_warning_s) > 0.5:
         out.append(f"link.arm_warning_s is {cfg_link.arm_warning_s} s but the firmware warns {w} ms")

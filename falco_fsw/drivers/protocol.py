@@ -25,6 +25,9 @@ MAX_PAYLOAD = 32
 MAX_FRAME = OVERHEAD + MAX_PAYLOAD
 N_VALVES = 4
 DUTY_MAX_COUNTS = 1023
+# The firmware this codec speaks: 1.1 added the session byte to VALVE and STATUS. An
+# older image answers every VALVE frame bad_length (and fails safe): reflash it.
+FW_VERSION_MIN = 0x0101
 
 # Message types: host -> MSP430 below 0x80, MSP430 -> host from 0x80.
 T_VALVE = 0x01
@@ -43,8 +46,10 @@ R_BAD_KEY = 3
 R_STALE_SEQ = 4
 R_NOT_ARMED = 5
 R_UNKNOWN_TYPE = 6
+R_STALE_SESSION = 7         # non-zero VALVE frame of another session than the MSP430's
 RESULT_NAMES = {R_OK: "ok", R_BAD_LENGTH: "bad_length", R_BAD_VALUE: "bad_value", R_BAD_KEY: "bad_key",
-                R_STALE_SEQ: "stale_seq", R_NOT_ARMED: "not_armed", R_UNKNOWN_TYPE: "unknown_type"}
+                R_STALE_SEQ: "stale_seq", R_NOT_ARMED: "not_armed", R_UNKNOWN_TYPE: "unknown_type",
+                R_STALE_SESSION: "stale_session"}
 
 # Flags byte of STATUS and TELEMETRY.
 F_ARMED = 0x01
@@ -53,9 +58,9 @@ F_FAILSAFE = 0x04
 F_WDT_RESET = 0x08
 F_BUZZER = 0x10
 
-_VALVE = struct.Struct("<4H")
+_VALVE = struct.Struct("<4HB")          # duties, session
 _KEY = struct.Struct("<I")
-_STATUS = struct.Struct("<BBB4H")
+_STATUS = struct.Struct("<BBB4HB")      # flags, result, ack_seq, duties, session
 _TELEMETRY = struct.Struct("<BB4H4H2HHIHH")
 _PONG = struct.Struct("<IHHH")
 _pack_valve = _VALVE.pack
@@ -113,13 +118,17 @@ def encode(seq: int, msg_type: int, payload: bytes = b"") -> bytes:
 
 # ------------------------------------------------------------------ payloads
 
-def valve_payload(duty_counts) -> bytes:
+def valve_payload(duty_counts, session: int) -> bytes:
+    """``session``: the MSP430's session number, as its latest STATUS said (a non-zero
+    command of another session is refused; a shut is accepted in any)."""
     duties = [int(d) for d in duty_counts]
     if len(duties) == N_VALVES:
         a, b, c, d = duties
         M = DUTY_MAX_COUNTS
         if 0 <= a <= M and 0 <= b <= M and 0 <= c <= M and 0 <= d <= M:
-            return _pack_valve(a, b, c, d)
+            if not 0 <= session <= 255:
+                raise ProtocolError(f"session {session!r} must be a byte (0..255)")
+            return _pack_valve(a, b, c, d, session)
     raise ProtocolError(f"valve command needs {N_VALVES} duties in 0..{DUTY_MAX_COUNTS}, got {duties}")
 
 
@@ -158,11 +167,22 @@ def version_str(v: int) -> str:
 
 
 @dataclass(frozen=True)
+class Valve:
+    duties: tuple[int, int, int, int]
+    session: int
+
+
+@dataclass(frozen=True)
 class Status(_Flags):
     flags: int
     result: int
     ack_seq: int
     duties: tuple[int, int, int, int]
+    session: int                # the MSP430's session after this frame: what the next command carries
+
+    @property
+    def result_name(self) -> str:
+        return RESULT_NAMES.get(self.result, str(self.result))
 
 
 @dataclass(frozen=True)
@@ -207,10 +227,11 @@ def decode_message(frame: Frame):
     p = frame.payload
     t = frame.type
     if t == T_STATUS:                      # the MSP430's answer to every command: first
-        f, r, a, d0, d1, d2, d3 = _STATUS.unpack(p)
-        return Status(f, r, a, (d0, d1, d2, d3))
+        f, r, a, d0, d1, d2, d3, s = _STATUS.unpack(p)
+        return Status(f, r, a, (d0, d1, d2, d3), s)
     if t == T_VALVE:
-        return tuple(_VALVE.unpack(p))
+        d0, d1, d2, d3, s = _VALVE.unpack(p)
+        return Valve((d0, d1, d2, d3), s)
     if t in (T_ARM, T_PING):
         return _KEY.unpack(p)[0]
     if t == T_DISARM:
@@ -223,7 +244,7 @@ def decode_message(frame: Frame):
 
 
 def encode_status(seq: int, st: Status) -> bytes:
-    return encode(seq, T_STATUS, _STATUS.pack(st.flags, st.result, st.ack_seq, *st.duties))
+    return encode(seq, T_STATUS, _STATUS.pack(st.flags, st.result, st.ack_seq, *st.duties, st.session))
 
 
 def encode_telemetry(seq: int, tm: Telemetry) -> bytes:

@@ -8,7 +8,14 @@ to the MSP430 emulator, ``loop://`` in tests — plus ``arm``, ``disarm``, ``pin
 Never blocks and never raises in the loop: the port is opened with ``timeout=0``
 (reads return what is there) and writes go through a small queue drained with
 non-blocking writes. A queued valve command that has not started on the wire is
-replaced by a newer one (a stale duty is worse than none). Serial errors are
+replaced by a newer one (a stale duty is worse than none).
+
+Sessions (docs/protocol.md): every valve command carries the MSP430's session number,
+learnt from the latest STATUS. The MSP430 changes it at ARM, DISARM and at its
+failsafe, and refuses a non-zero command of another session (``stale_session``), so
+a frame from before a failsafe can never re-open a valve. After a failsafe our first
+command is therefore refused; its STATUS carries the new session and the next
+command is applied: one cycle of recovery. A shut is applied in any session. Serial errors are
 counted and flagged (``link_error``); the firmware's 100 ms failsafe shuts the valves
 when our frames stop arriving, whatever the reason.
 """
@@ -78,6 +85,7 @@ class LinkStats:
     pongs: int = 0
     unexpected_frames: int = 0     # types or lengths we do not expect from the MSP430
     rx_seq_gaps: int = 0           # MSP430 frames missing between two we got
+    session_changes: int = 0       # new session numbers seen in STATUS (ARM, DISARM, failsafe)
     results: dict = field(default_factory=dict)   # STATUS result name -> count
     ping_rtt_s: deque = field(default_factory=lambda: deque(maxlen=_RTT_WINDOW))
     command_rtt_s: deque = field(default_factory=lambda: deque(maxlen=_RTT_WINDOW))
@@ -114,6 +122,7 @@ class ValveLink:
         self.link_error: Optional[str] = None
         self._flags = 0
         self._seq = 0
+        self.session = 0                          # the MSP430's, from its latest STATUS
         self._rx_seq: Optional[int] = None
         self._sent_t: list[Optional[float]] = [None] * 256
         self._pings: dict[int, float] = {}
@@ -123,7 +132,7 @@ class ValveLink:
         self._inflight_type = 0
         self._inflight_started = False
         self._queue: deque[tuple[int, bytes]] = deque()   # (type, frame) not yet started
-        self._zero = P.valve_payload((0,) * P.N_VALVES)
+        self._zero = P.valve_payload((0,) * P.N_VALVES, 0)
         self._raw_fd = _raw_fd_port(port)
 
     @classmethod
@@ -153,7 +162,7 @@ class ValveLink:
     def command(self, duty_counts) -> None:
         self.stats.commands += 1
         try:
-            payload = P.valve_payload(self._duties(duty_counts))
+            payload = P.valve_payload(self._duties(duty_counts), self.session)
         except (P.ProtocolError, TypeError, ValueError, OverflowError):
             self.stats.bad_commands += 1
             payload = self._zero
@@ -350,6 +359,10 @@ class ValveLink:
                     self._sent_t[msg.ack_seq] = None
                 self.last_status = msg
                 self._flags = msg.flags
+                if msg.session != self.session:
+                    self.session = msg.session
+                    self.stats.session_changes += 1
+                    self._zero = P.valve_payload((0,) * P.N_VALVES, msg.session)
             elif isinstance(msg, P.Telemetry):
                 self.stats.telemetry_frames += 1
                 self.telemetry = msg

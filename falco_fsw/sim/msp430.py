@@ -88,7 +88,7 @@ def _load(path: Path):
 
 
 STATS = ("frames_ok", "crc_errors", "len_errors", "resyncs", "dropped_bytes", "rejects", "tx_dropped",
-         "uptime_ms", "ms_since_command", "arm_remaining_ms", "last_result", "tx_pending")
+         "uptime_ms", "ms_since_command", "arm_remaining_ms", "last_result", "tx_pending", "session")
 
 
 def _inq(fd: int) -> int:
@@ -130,6 +130,7 @@ class Msp430Emulator:
         self.bytes_lost = 0
         self.record = record
         self.duty_log: list[tuple[float, tuple[int, ...]]] = []
+        self.rx_log = bytearray()                # with record: every byte the host wrote (replay tests)
         self._thread: Optional[threading.Thread] = None
         self._stop = threading.Event()
         self._lock = threading.Lock()
@@ -241,6 +242,8 @@ class Msp430Emulator:
                 data = b""
             if data:
                 self.bytes_in += len(data)
+                if self.record:
+                    self.rx_log += data
                 if not self.cut:
                     t = max(self._rx_free_t, t_written)
                     for b in data:

@@ -4,7 +4,7 @@
 #define FALCO_FW_CONFIG_H
 
 #define FALCO_FW_VERSION_MAJOR 1u
-#define FALCO_FW_VERSION_MINOR 0u
+#define FALCO_FW_VERSION_MINOR 1u   /* 1.1: session byte in VALVE and STATUS */
 
 /* Buzzer warning between an accepted ARM frame and driving valves. 2015: about 7 s.
  * Mirrored by link.arm_warning_s; reported in PONG. */

@@ -14,6 +14,7 @@ static uint8_t failsafe;
 static uint8_t wdt_reset;
 static uint8_t buzzer_on;
 static uint8_t last_seq, have_seq;
+static uint8_t session;
 static uint8_t tx_seq;
 static uint8_t last_result;
 static uint16_t duty[FALCO_FW_N_VALVES];
@@ -47,6 +48,16 @@ static void shut_all(void)
     uint8_t v;
     for (v = 0; v < FALCO_FW_N_VALVES; v++)
         set_duty(v, 0);
+}
+
+/* A VALVE frame names the session it was sent in; one from before the last ARM, failsafe
+ * or DISARM cannot drive a valve. +1 at a failsafe or DISARM: within one arming no
+ * session number comes back before 256 changes. At ARM the low bits of the uptime are
+ * added too, so that the numbers of one boot (and of an earlier arming) are not those
+ * of the next: the operator's ARM comes at an unpredictable millisecond. */
+static void new_session(uint8_t mix)
+{
+    session = (uint8_t)(session + 1u + (mix & 0x7Fu));
 }
 
 static void set_buzzer(uint8_t on)
@@ -96,6 +107,7 @@ static void send_status(uint8_t result, uint8_t seq)
     p[1] = result;
     p[2] = seq;
     put_duties(p + 3);
+    p[11] = session;
     send(FALCO_T_STATUS, p, sizeof p);
 }
 
@@ -136,6 +148,8 @@ static uint8_t valve_command(const falco_frame_t *f)
      * A shut is exempt: replayed or not it can only close valves, and one forged frame
      * far ahead in sequence must not make the host's own shuts look old. Accepting it
      * moves the window to its seq, so the host's commands after its shut are heard. */
+    if (any && f->payload[8] != session)
+        return FALCO_R_STALE_SESSION;
     if (any && have_seq && (f->seq == last_seq
                             || (state == ST_ARMED && !failsafe && (uint8_t)(f->seq - last_seq) >= 128u)))
         return FALCO_R_STALE_SEQ;
@@ -165,6 +179,7 @@ static void handle(const falco_frame_t *f)
         else {
             if (state == ST_DISARMED) {
                 state = ST_ARMING;
+                new_session((uint8_t)uptime_ms);
                 arm_remaining = FALCO_FW_ARM_WARNING_MS;
                 beep_ms = 0;
                 set_buzzer(1);
@@ -182,6 +197,7 @@ static void handle(const falco_frame_t *f)
         else {
             state = ST_DISARMED;
             arm_remaining = 0;
+            new_session(0);
             shut_all();
             set_buzzer(0);
             r = FALCO_R_OK;
@@ -214,6 +230,7 @@ void falco_fw_init(void)
     wdt_reset = 0;
     last_seq = 0;
     have_seq = 0;
+    session = 0;
     tx_seq = 0;
     last_result = FALCO_R_OK;
     ms_since_cmd = FALCO_FW_FAILSAFE_MS;
@@ -256,6 +273,7 @@ void falco_fw_tick_1ms(void)
      * the valves shut 99..100 ms after its last byte. */
     if (ms_since_cmd >= FALCO_FW_FAILSAFE_MS && !failsafe) {
         failsafe = 1;
+        new_session(0);
         shut_all();
     }
     if (state == ST_ARMING) {
@@ -311,6 +329,7 @@ uint32_t falco_fw_stat(uint8_t which)
     case FALCO_STAT_ARM_REMAINING_MS: return arm_remaining;
     case FALCO_STAT_LAST_RESULT: return last_result;
     case FALCO_STAT_TX_PENDING: return (uint8_t)(tx_head - tx_tail);
+    case FALCO_STAT_SESSION: return session;
     default: return 0;
     }
 }

@@ -6,8 +6,11 @@
  *                   to 0 by the failsafe).
  *  structured mode: records [op][n][n bytes]: op%4 = 0 raw bytes, 1 a frame built
  *                   with a valid CRC from (seq, type, payload), 2 n*8 ticks, 3 a frame
- *                   with one byte flipped. This lets the fuzzer reach every message
- *                   handler past the CRC.
+ *                   with one byte flipped; op bit 2 on a VALVE frame also writes the
+ *                   core's current session into it, as the CRC is completed. This lets
+ *                   the fuzzer reach every message handler past the CRC. For whole
+ *                   frames: a VALVE of four zero duties leaves every valve shut, and a
+ *                   duty becomes non-zero only by a VALVE frame of the core's session.
  * Always: the core's duties are what the pins get, never above 1023, and 0 whenever
  * the core is not armed. ASan/UBSan catch the rest. */
 #include <stdint.h>
@@ -65,12 +68,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (!size)
         return 0;
     if (data[0] & 1u) {
-        uint8_t key[4], d[8] = {0x90, 0x01, 0x2C, 0x01, 0xC8, 0x00, 0x64, 0x00};
+        uint8_t key[4], d[FALCO_LEN_VALVE] = {0x90, 0x01, 0x2C, 0x01, 0xC8, 0x00, 0x64, 0x00, 0};
         falco_put32(key, FALCO_FW_ARM_KEY);
         frame_in(FALCO_T_ARM, key, 4, 0, -1);
         for (i = 0; i < FALCO_FW_ARM_WARNING_MS; i++)
             falco_fw_tick_1ms();
-        frame_in(FALCO_T_VALVE, d, 8, 1, -1);
+        d[8] = (uint8_t)falco_fw_stat(FALCO_STAT_SESSION);
+        frame_in(FALCO_T_VALVE, d, FALCO_LEN_VALVE, 1, -1);
         if (!falco_fw_armed() || falco_fw_duty(0) != 400)
             abort();
     }
@@ -102,7 +106,20 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         case 3:
             if (n >= 2) {
                 uint8_t len = (uint8_t)(n - 2u) > FALCO_MAX_PAYLOAD ? FALCO_MAX_PAYLOAD : (uint8_t)(n - 2u);
-                frame_in(p[1], p + 2, len, p[0], op == 3 ? (int)(p[0] ^ p[1]) : -1);
+                uint8_t pl[FALCO_MAX_PAYLOAD], sess = (uint8_t)falco_fw_stat(FALCO_STAT_SESSION), v;
+                int valve = p[1] == FALCO_T_VALVE && len == FALCO_LEN_VALVE && op == 1;
+                memcpy(pl, p + 2, len);
+                if ((data[i] & 4u) && p[1] == FALCO_T_VALVE && len == FALCO_LEN_VALVE)
+                    pl[8] = sess;
+                frame_in(p[1], pl, len, p[0], op == 3 ? (int)(p[0] ^ p[1]) : -1);
+                if (valve && !(pl[0] | pl[1] | pl[2] | pl[3] | pl[4] | pl[5] | pl[6] | pl[7])) {
+                    for (v = 0; v < 4; v++)
+                        if (falco_fw_duty(v))
+                            abort();      /* a shut is honoured whatever its seq or session */
+                }
+                for (v = 0; v < 4; v++)
+                    if (falco_fw_duty(v) && falco_fw_duty(v) != before[v] && (!valve || pl[8] != sess))
+                        abort();          /* opened by something else than a frame of the session */
             }
             check(before, ok, fs, op == 3);
             break;

@@ -4,7 +4,9 @@
 Raw mode (first byte 00 disarmed / 01 armed): every vector frame and stream as bytes.
 Structured mode (02 / 03): every vector frame as a record [01][n][seq][type][payload]
 (03 adds a tick record), and one whole session: arm, command while arming, ticks,
-command, disarm, command. Usage: fuzz_seeds.py VECTORS DIR
+command, disarm, command, with its VALVE records as op 05 (the harness writes the
+core's session into them, which no recorded frame can know). Usage: fuzz_seeds.py
+VECTORS DIR
 """
 import sys
 from pathlib import Path
@@ -27,8 +29,10 @@ def main(vectors: str, out: str) -> int:
             rec[name] = r
             (d / f"seed-2-{name}").write_bytes(b"\x02" + r)
             (d / f"seed-3-{name}").write_bytes(b"\x03" + r + b"\x02\x05")
-    session = [rec[k] for k in ("arm_key", "valve_mixed")] + [b"\x02\x01"] + \
-        [rec[k] for k in ("valve_seq255", "disarm", "valve_zero")]
+    def live(name):
+        return b"\x05" + rec[name][1:]
+    session = [rec["arm_key"], live("valve_mixed"), b"\x02\x01", live("valve_seq255"), rec["disarm"],
+               live("valve_zero")]
     (d / "seed-session").write_bytes(b"\x02" + b"".join(session))
     return 0
 

@@ -63,11 +63,25 @@ static size_t frame(uint8_t *out, uint8_t type, const uint8_t *payload, uint8_t 
     return falco_frame_encode(out, host_seq++, type, payload, len);
 }
 
+static void valve_payload(uint8_t *p, uint16_t a, uint16_t b, uint16_t c, uint16_t d, uint8_t session)
+{
+    falco_put16(p, a); falco_put16(p + 2, b); falco_put16(p + 4, c); falco_put16(p + 6, d);
+    p[8] = session;
+}
+
+static void send_valve_in(uint8_t session, uint16_t a, uint16_t b, uint16_t c, uint16_t d)
+{
+    uint8_t p[FALCO_LEN_VALVE], f[FALCO_MAX_FRAME];
+    valve_payload(p, a, b, c, d, session);
+    feed(f, frame(f, FALCO_T_VALVE, p, FALCO_LEN_VALVE));
+}
+
+static struct rx_s { int status, telemetry, pong; uint8_t result, flags, ack, session; uint8_t tel[32], pongp[10]; } rx;
+
+/* As the host does: in the session of the latest STATUS. */
 static void send_valve(uint16_t a, uint16_t b, uint16_t c, uint16_t d)
 {
-    uint8_t p[8], f[FALCO_MAX_FRAME];
-    falco_put16(p, a); falco_put16(p + 2, b); falco_put16(p + 4, c); falco_put16(p + 6, d);
-    feed(f, frame(f, FALCO_T_VALVE, p, 8));
+    send_valve_in(rx.session, a, b, c, d);
 }
 
 static void send_key(uint8_t type, uint32_t key)
@@ -84,7 +98,6 @@ static void send_empty(uint8_t type)
 }
 
 /* Decode whatever the core has queued; remember the last STATUS and TELEMETRY. */
-static struct { int status, telemetry, pong; uint8_t result, flags, ack; uint8_t tel[32], pongp[10]; } rx;
 static falco_parser_t host_parser;
 
 static void drain(void)
@@ -97,6 +110,7 @@ static void drain(void)
             if (falco_parser_push(&host_parser, buf[i], &f)) {
                 if (f.type == FALCO_T_STATUS && f.len == FALCO_LEN_STATUS) {
                     rx.status++; rx.flags = f.payload[0]; rx.result = f.payload[1]; rx.ack = f.payload[2];
+                    rx.session = f.payload[11];
                 } else if (f.type == FALCO_T_TELEMETRY && f.len == FALCO_LEN_TELEMETRY) {
                     rx.telemetry++; memcpy(rx.tel, f.payload, 32);
                 } else if (f.type == FALCO_T_PONG && f.len == FALCO_LEN_PONG) {
@@ -133,13 +147,16 @@ static void arm(void)
 static unsigned fields_of(uint8_t type, const uint8_t *p, uint8_t len, unsigned long *out)
 {
     /* Field widths in wire order, as docs/protocol.md's table. */
-    static const char *layouts[] = {"\x01" "2222", "\x02" "4", "\x03" "", "\x04" "4",
-                                    "\x81" "1112222", "\x82" "11222222222224222", "\x84" "4222"};
+    static const char *layouts[] = {"\x01" "22221", "\x02" "4", "\x03" "", "\x04" "4",
+                                    "\x81" "11122221", "\x82" "11222222222224222", "\x84" "4222"};
+    static const uint8_t lens[] = {FALCO_LEN_VALVE, FALCO_LEN_ARM, FALCO_LEN_DISARM, FALCO_LEN_PING,
+                                   FALCO_LEN_STATUS, FALCO_LEN_TELEMETRY, FALCO_LEN_PONG};
     unsigned i, n = 0, off = 0;
     for (i = 0; i < sizeof layouts / sizeof *layouts; i++) {
         const char *w;
         if ((uint8_t)layouts[i][0] != type)
             continue;
+        CHECK(len == lens[i], "type %02x: %u payload bytes in the vector, the core's length is %u", type, len, lens[i]);
         for (w = layouts[i] + 1; *w && off < len; w++) {
             unsigned width = (unsigned)(*w - '0');
             out[n++] = width == 1 ? p[off] : width == 2 ? falco_get16(p + off) : falco_get32(p + off);
@@ -240,8 +257,8 @@ static void test_vectors(const char *path)
  * frame, fails the CRC. */
 static void test_crc_detection(void)
 {
-    uint8_t f[FALCO_MAX_FRAME], p[8] = {100, 0, 54, 1, 252, 3, 255, 3};
-    uint8_t n = falco_frame_encode(f, 7, FALCO_T_VALVE, p, 8);
+    uint8_t f[FALCO_MAX_FRAME], p[FALCO_LEN_VALVE] = {100, 0, 54, 1, 252, 3, 255, 3, 42};
+    uint8_t n = falco_frame_encode(f, 7, FALCO_T_VALVE, p, FALCO_LEN_VALVE);
     unsigned pos, val, len, start, pat, misses = 0;
     uint16_t good;
     for (pos = 2; pos < n; pos++)
@@ -350,6 +367,8 @@ static void test_failsafe_tick_by_tick(void)
     tick(500);
     CHECK(all_shut(), "stays shut");
     send_valve(310, 0, 0, 1000);
+    CHECK(all_shut() && rx.result == FALCO_R_STALE_SESSION, "the first command after it is of the old session");
+    send_valve(310, 0, 0, 1000);
     CHECK(falco_fw_duty(0) == 310 && falco_fw_duty(3) == 1023 && !(falco_fw_flags() & FALCO_FLAG_FAILSAFE),
           "next valid command reopens (soft channel full above %u)", FALCO_FW_SOFT_FULL);
     /* Commands at 50 Hz keep it open indefinitely. */
@@ -362,14 +381,14 @@ static void test_failsafe_tick_by_tick(void)
 
 static void test_bad_frames_never_change_a_duty(void)
 {
-    uint8_t p[8], f[FALCO_MAX_FRAME], g[FALCO_MAX_FRAME * 2];
+    uint8_t p[FALCO_LEN_VALVE], f[FALCO_MAX_FRAME], g[FALCO_MAX_FRAME * 2];
     size_t n, i, bit;
     reset();
     arm();
     send_valve(400, 500, 600, 700);
     /* bit flips of a command that would change every duty */
-    falco_put16(p, 1); falco_put16(p + 2, 2); falco_put16(p + 4, 3); falco_put16(p + 6, 4);
-    n = frame(f, FALCO_T_VALVE, p, 8);
+    valve_payload(p, 1, 2, 3, 4, rx.session);
+    n = frame(f, FALCO_T_VALVE, p, FALCO_LEN_VALVE);
     for (bit = 16; bit < 8 * n; bit++) {
         memcpy(g, f, n);
         g[bit / 8] ^= (uint8_t)(1u << (bit % 8));
@@ -385,16 +404,19 @@ static void test_bad_frames_never_change_a_duty(void)
     }
     /* out of range: whole frame refused */
     falco_put16(p + 6, 1024);
-    feed(f, frame(f, FALCO_T_VALVE, p, 8));
+    feed(f, frame(f, FALCO_T_VALVE, p, FALCO_LEN_VALVE));
     drain();
     CHECK(falco_fw_duty(0) == 400 && rx.result == FALCO_R_BAD_VALUE, "duty 1024 refused");
     /* wrong length for the type */
     feed(f, frame(f, FALCO_T_VALVE, p, 6));
     drain();
     CHECK(falco_fw_duty(0) == 400 && rx.result == FALCO_R_BAD_LENGTH, "short valve payload refused");
+    feed(f, frame(f, FALCO_T_VALVE, p, 8));     /* the 1.0 layout, without a session byte */
+    drain();
+    CHECK(falco_fw_duty(0) == 400 && rx.result == FALCO_R_BAD_LENGTH, "8-byte valve payload refused");
     /* duplicate and old: replaying an earlier command never brings its duty back */
-    falco_put16(p, 111); falco_put16(p + 2, 111); falco_put16(p + 4, 111); falco_put16(p + 6, 111);
-    n = frame(f, FALCO_T_VALVE, p, 8);
+    valve_payload(p, 111, 111, 111, 111, rx.session);
+    n = frame(f, FALCO_T_VALVE, p, FALCO_LEN_VALVE);
     feed(f, n);
     CHECK(falco_fw_duty(0) == 111, "fresh command applies");
     send_valve(222, 222, 222, 222);
@@ -441,7 +463,8 @@ static void test_telemetry_ping_and_tx_queue(void)
           "full queue drops frames");
     rx.status = 0;
     drain();
-    CHECK(rx.status == (int)(FALCO_FW_TX_QUEUE / 18u) && host_parser.crc_errors == 0 && host_parser.resyncs == 0,
+    CHECK(rx.status == (int)(FALCO_FW_TX_QUEUE / (FALCO_OVERHEAD + FALCO_LEN_STATUS)) && host_parser.crc_errors == 0
+          && host_parser.resyncs == 0,
           "what was queued decodes cleanly (%d frames)", rx.status);
 }
 
@@ -497,6 +520,102 @@ static void test_disarm_whatever_its_seq(void)
     }
 }
 
+static uint8_t core_session(void)
+{
+    return (uint8_t)falco_fw_stat(FALCO_STAT_SESSION);
+}
+
+/* The session changes at an accepted ARM, at a failsafe and at DISARM, never otherwise,
+ * and every STATUS reports it. */
+static void test_session_changes(void)
+{
+    uint8_t s0, s1, s2, s3;
+    unsigned t;
+    reset();
+    s0 = core_session();
+    send_key(FALCO_T_PING, 5u);
+    send_valve(0, 0, 0, 0);
+    CHECK(core_session() == s0 && rx.session == s0, "a ping or a shut keeps the session");
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ 2u);
+    CHECK(core_session() == s0, "a refused ARM keeps the session");
+    tick(37);                                    /* a new boot's ARM comes at another millisecond */
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    s1 = core_session();
+    CHECK(s1 != s0 && rx.session == s1, "ARM: new session %u (was %u), reported %u", s1, s0, rx.session);
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    CHECK(core_session() == s1, "a second ARM while arming keeps the session");
+    for (t = 0; t < FALCO_FW_ARM_WARNING_MS; t += 20) {
+        send_valve(0, 0, 0, 0);
+        tick(20);
+    }
+    CHECK(falco_fw_armed() && core_session() == s1, "arming to armed keeps the session");
+    send_valve(300, 300, 300, 300);
+    CHECK(falco_fw_duty(0) == 300, "a command in the session applies");
+    tick(FALCO_FW_FAILSAFE_MS);
+    s2 = core_session();
+    CHECK(all_shut() && s2 != s1, "failsafe: new session %u", s2);
+    send_valve(310, 310, 310, 310);             /* the host still has the session of before */
+    CHECK(rx.result == FALCO_R_STALE_SESSION && rx.session == s2 && all_shut(), "refused, and told the session");
+    send_valve(320, 320, 320, 320);
+    CHECK(rx.result == FALCO_R_OK && falco_fw_duty(0) == 320, "the next command applies");
+    send_empty(FALCO_T_DISARM);
+    s3 = core_session();
+    CHECK(s3 != s2 && rx.session == s3, "DISARM: new session");
+}
+
+/* Issue 14, finding 2: a VALVE frame recorded before a failsafe, replayed after it, was
+ * accepted (any SEQ but the last is accepted in failsafe) and re-opened a valve. */
+static void test_replay_after_a_failsafe_never_reopens(void)
+{
+    uint8_t rec[20][FALCO_MAX_FRAME], recn[20], p[FALCO_LEN_VALVE];
+    unsigned k, old_session;
+    reset();
+    arm();
+    for (k = 0; k < 20; k++) {
+        valve_payload(p, (uint16_t)(500u + k), 0, 0, (uint16_t)(600u + k), rx.session);
+        recn[k] = (uint8_t)frame(rec[k], FALCO_T_VALVE, p, FALCO_LEN_VALVE);
+        feed(rec[k], recn[k]);
+        tick(20);
+    }
+    CHECK(falco_fw_duty(0) == 519, "the stream applied");
+    old_session = rx.session;
+    tick(FALCO_FW_FAILSAFE_MS);
+    CHECK(all_shut() && (falco_fw_flags() & FALCO_FLAG_FAILSAFE), "failsafe");
+    for (k = 0; k < 20; k++) {
+        feed(rec[(k + 10u) % 20u], recn[(k + 10u) % 20u]);
+        drain();
+        CHECK(all_shut() && rx.result == FALCO_R_STALE_SESSION, "replayed frame %u refused (%u)", k, rx.result);
+        tick(30);
+    }
+    CHECK(falco_fw_flags() & FALCO_FLAG_FAILSAFE, "refused replays do not feed the failsafe timer");
+    send_valve_in((uint8_t)old_session, 0, 0, 0, 0);
+    drain();
+    CHECK(rx.result == FALCO_R_OK && all_shut(), "a shut of any session is accepted");
+    send_valve(440, 0, 0, 0);                   /* the live host, told the session by the STATUS */
+    CHECK(falco_fw_duty(0) == 440, "the live host is heard");
+}
+
+/* Every session but the core's: a non-zero command opens nothing, armed or not. */
+static void test_only_the_current_session_opens(void)
+{
+    unsigned s;
+    reset();
+    arm();
+    for (s = 0; s < 256; s++) {
+        if (s == core_session())
+            continue;
+        send_valve_in((uint8_t)s, 900, 900, 900, 900);
+        if (!all_shut() || rx.result != FALCO_R_STALE_SESSION) {
+            CHECK(0, "session %u opened a valve or was not refused (%u)", s, rx.result);
+            break;
+        }
+    }
+    send_valve_in(core_session(), 900, 900, 900, 900);
+    CHECK(falco_fw_duty(1) == 900, "the core's session opens");
+    send_valve_in((uint8_t)(core_session() + 1u), 0, 0, 0, 0);
+    CHECK(all_shut(), "a shut in another session shuts");
+}
+
 static void test_soft_channel_limits(void)
 {
     reset();
@@ -521,6 +640,9 @@ int main(int argc, char **argv)
     test_soft_channel_limits();
     test_a_forged_seq_cannot_lock_out_the_hosts_shut();
     test_disarm_whatever_its_seq();
+    test_session_changes();
+    test_replay_after_a_failsafe_never_reopens();
+    test_only_the_current_session_opens();
     printf("test_core: %d checks, %d failures\n", checks, failures);
     return failures ? 1 : 0;
 }
