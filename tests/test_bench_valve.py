@@ -197,3 +197,17 @@ def test_check_a_configured_gpio_line_that_is_missing_fails(tmp_path):
         CFG.flight, key_switch=dataclasses.replace(CFG.flight.key_switch, gpio_chip=str(tmp_path / "gpiochip7"))))
     [(status, name, detail)] = check.check_gpio(cfg)
     assert (status, name) == ("FAIL", "key") and "gpiochip7" in detail
+
+
+def test_valve_with_a_wrong_key_says_so_and_opens_nothing(monkeypatch, tmp_path, capsys):
+    text = config.default_path().read_text()
+    line = f"arm_key: 0x{CFG.link.arm_key:08X}"
+    assert line in text
+    p = tmp_path / "cfg.yaml"
+    p.write_text(text.replace(line, "arm_key: 0x12345678"))
+    rec = Recorder(monkeypatch)
+    code = bench_valve.valve(_args("valve", "1", "--thrust", "0.2", "--for", "1", "--arm", "--sim",
+                                   "--config", str(p)), read=lambda q: "OPEN R1", out=io.StringIO())
+    err = capsys.readouterr().err
+    assert code == 1 and "wrong arm key (bad_key)" in err and "no valve opened" in err
+    assert not _opened(rec.applied())

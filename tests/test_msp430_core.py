@@ -75,3 +75,28 @@ def test_failsafe_tick_by_tick_on_the_host_core(core):
     assert [core.falco_fw_duty(v) for v in range(4)] == [0, 0, 0, 0]
     assert [core.falco_fw_host_pwm(v) for v in range(4)] == [0, 0, 0, 0]
     assert core.falco_fw_flags() & P.F_FAILSAFE and core.falco_fw_armed()
+
+
+def test_the_arm_key_lockout_is_what_the_software_says(core):
+    """protocol.ARM_MAX_WRONG_KEYS / ARM_LOCKOUT_MS mirror the firmware's constants (the
+    host's messages name them): driven through the real core tick by tick."""
+    key = config.load().link.arm_key
+    core.falco_fw_init()
+
+    def result():
+        return core.falco_fw_stat(STATS.index("last_result"))
+    for k in range(1, P.ARM_MAX_WRONG_KEYS + 1):
+        assert not core.falco_fw_flags() & P.F_LOCKED_OUT
+        _frame_in(core, k, P.T_ARM, P.key_payload(key ^ k))
+        assert result() == P.R_BAD_KEY
+    assert core.falco_fw_flags() & P.F_LOCKED_OUT and core.falco_fw_host_buzzer()
+    _frame_in(core, 10, P.T_ARM, P.key_payload(key))
+    assert result() == P.R_LOCKED_OUT and not core.falco_fw_flags() & (P.F_ARMING | P.F_ARMED)
+    for _ in range(P.ARM_LOCKOUT_MS - 1):
+        core.falco_fw_tick_1ms()
+    _frame_in(core, 11, P.T_ARM, P.key_payload(key))
+    assert result() == P.R_LOCKED_OUT
+    core.falco_fw_tick_1ms()
+    assert not core.falco_fw_flags() & P.F_LOCKED_OUT and not core.falco_fw_host_buzzer()
+    _frame_in(core, 12, P.T_ARM, P.key_payload(key))
+    assert result() == P.R_OK and core.falco_fw_flags() & P.F_ARMING

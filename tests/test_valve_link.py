@@ -94,6 +94,58 @@ def test_wrong_key_never_arms(rig):
     assert rig.link.stats.results.get("bad_key") == 1
 
 
+def _wait(rig, seconds):
+    """Let simulated time pass in steps the pty can buffer (telemetry keeps coming)."""
+    for _ in range(int(round(seconds / 0.5))):
+        rig.clock.advance(0.5)
+        rig.link.poll()
+
+
+def test_wrong_keys_lock_the_msp430_out_and_the_host_says_so(rig):
+    for k in range(1, P.ARM_MAX_WRONG_KEYS):
+        rig.link.arm(KEY ^ k)
+        rig.ms(3)
+        assert "wrong arm key" in rig.link.arm_refusal and "locked out" not in rig.link.arm_refusal
+    rig.link.arm(KEY ^ 0x100)
+    rig.ms(3)
+    assert rig.link.locked_out and rig.emu.buzzer
+    assert f"{P.ARM_MAX_WRONG_KEYS} wrong arm keys in a row" in rig.link.arm_refusal
+    assert "locked out" in rig.link.arm_refusal and f"{P.ARM_LOCKOUT_MS // 1000} s" in rig.link.arm_refusal
+    rig.link.arm()                                # the right key, during the lockout
+    rig.ms(3)
+    assert rig.link.last_status.result == P.R_LOCKED_OUT and "locked_out" in rig.link.stats.results
+    assert "refuses every ARM, the right key too" in rig.link.arm_refusal
+    _wait(rig, 30.0)
+    assert rig.link.locked_out and not rig.emu.armed and not (rig.emu.flags & P.F_ARMING)
+    _wait(rig, 30.5)                              # telemetry after the end of the lockout
+    assert not rig.link.locked_out and not rig.emu.buzzer
+    rig.link.arm()
+    rig.ms(3)
+    assert rig.link.arm_refusal is None and rig.emu.flags & P.F_ARMING
+
+
+def test_arming_gives_up_at_once_with_the_lockout_as_its_reason(rig):
+    from falco_fsw.flight.arming import ArmHealth, Arming, ArmPhase
+    ok = ArmHealth(imu_ok=True, link_up=True)
+    wrong = Arming(rig.link, KEY ^ 0x5, timeout_s=12.0)
+    reasons = []
+    for _ in range(P.ARM_MAX_WRONG_KEYS):
+        assert wrong.request_arm(rig.clock.now(), ok).accepted
+        rig.ms(5)
+        wrong.update(rig.clock.now(), rig.link.armed)
+        assert wrong.phase is ArmPhase.DISARMED   # not after the 12 s timeout: on the answer
+        reasons.append(wrong.decisions[-1].reason)
+    assert all("wrong arm key" in r for r in reasons)
+    assert "locked out" in reasons[-1] and "locked out" not in reasons[0]
+    right = Arming(rig.link, KEY, timeout_s=12.0)
+    rig.ms(5)
+    right.request_arm(rig.clock.now(), ok)
+    rig.ms(5)
+    right.update(rig.clock.now(), rig.link.armed)
+    assert right.phase is ArmPhase.DISARMED and "MSP430 is locked out" in right.decisions[-1].reason
+    assert not rig.emu.armed and not (rig.emu.flags & P.F_ARMING)
+
+
 def test_disarmed_no_duty_is_ever_non_zero(rig):
     rng = np.random.default_rng(3)
     for _ in range(300):

@@ -110,6 +110,8 @@ def _arm(bl: BenchLink, cfg, out) -> bool:
         if bl.link.armed:
             print(f"armed after {bl.now() - t0:.1f} s", file=out, flush=True)
             return True
+        if bl.link.arm_refusal:
+            return False
     return False
 
 
@@ -190,7 +192,8 @@ def _armed_session(cfg, args, cmd: str, i: int, out, body: Callable[[BenchLink],
     code = EXIT_OK
     try:
         if not _arm(bl, cfg, out):
-            _err(cmd, "the MSP430 did not arm (key or link wrong?): no valve opened")
+            _err(cmd, f"the MSP430 did not arm ({bl.link.arm_refusal or 'no confirmation: link wrong?'}): "
+                 "no valve opened")
             code = EXIT_FAILED
         else:
             body(bl)

@@ -28,6 +28,10 @@ DUTY_MAX_COUNTS = 1023
 # The firmware this codec speaks: 1.1 added the session byte to VALVE and STATUS. An
 # older image answers every VALVE frame bad_length (and fails safe): reflash it.
 FW_VERSION_MIN = 0x0101
+# The firmware's arm-key lockout (FALCO_FW_ARM_MAX_WRONG_KEYS, FALCO_FW_ARM_LOCKOUT_MS in
+# falco_fw_config.h; tests/test_msp430_core.py drives the core with these numbers).
+ARM_MAX_WRONG_KEYS = 3
+ARM_LOCKOUT_MS = 60000
 
 # Message types: host -> MSP430 below 0x80, MSP430 -> host from 0x80.
 T_VALVE = 0x01
@@ -47,9 +51,10 @@ R_STALE_SEQ = 4
 R_NOT_ARMED = 5
 R_UNKNOWN_TYPE = 6
 R_STALE_SESSION = 7         # non-zero VALVE frame of another session than the MSP430's
+R_LOCKED_OUT = 8            # ARM refused, whatever its key: too many wrong keys in a row
 RESULT_NAMES = {R_OK: "ok", R_BAD_LENGTH: "bad_length", R_BAD_VALUE: "bad_value", R_BAD_KEY: "bad_key",
                 R_STALE_SEQ: "stale_seq", R_NOT_ARMED: "not_armed", R_UNKNOWN_TYPE: "unknown_type",
-                R_STALE_SESSION: "stale_session"}
+                R_STALE_SESSION: "stale_session", R_LOCKED_OUT: "locked_out"}
 
 # Flags byte of STATUS and TELEMETRY.
 F_ARMED = 0x01
@@ -57,6 +62,7 @@ F_ARMING = 0x02
 F_FAILSAFE = 0x04
 F_WDT_RESET = 0x08
 F_BUZZER = 0x10
+F_LOCKED_OUT = 0x20
 
 _VALVE = struct.Struct("<4HB")          # duties, session
 _KEY = struct.Struct("<I")
@@ -160,6 +166,10 @@ class _Flags:
     @property
     def failsafe(self) -> bool:
         return bool(self.flags & F_FAILSAFE)
+
+    @property
+    def locked_out(self) -> bool:
+        return bool(self.flags & F_LOCKED_OUT)
 
 
 def version_str(v: int) -> str:

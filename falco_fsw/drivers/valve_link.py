@@ -31,10 +31,30 @@ from typing import Callable, Optional
 
 from falco_fsw.drivers import protocol as P
 
-__all__ = ["ValveLink", "LinkStats", "open_port"]
+__all__ = ["ValveLink", "LinkStats", "open_port", "arm_refusal_text"]
 
 _RTT_WINDOW = 512
 _READ_CHUNK = 4096
+
+_LOCKOUT = (f"the MSP430 is locked out: it refuses every ARM, the right key too, for "
+            f"{P.ARM_LOCKOUT_MS // 1000} s after {P.ARM_MAX_WRONG_KEYS} wrong arm keys in a row (its buzzer "
+            "beeps fast meanwhile); check link.arm_key against the firmware's key (make ARM_KEY=...) and "
+            "arm again after the lockout")
+_BAD_KEY = ("the MSP430 refused a wrong arm key (bad_key): link.arm_key is not the firmware's key "
+            "(make ARM_KEY=...)")
+
+
+def arm_refusal_text(status: P.Status) -> Optional[str]:
+    """Why the MSP430 refused an ARM, from the STATUS that answered it; None if it did not."""
+    if status.result == P.R_LOCKED_OUT:
+        return _LOCKOUT
+    if status.result == P.R_BAD_KEY:
+        if status.locked_out:
+            return f"{_BAD_KEY}; that made {P.ARM_MAX_WRONG_KEYS} wrong arm keys in a row: {_LOCKOUT}"
+        return _BAD_KEY
+    if status.result == P.R_OK:
+        return None
+    return f"the MSP430 refused the ARM ({status.result_name})"
 
 
 def _raw_fd_port(port) -> bool:
@@ -123,6 +143,8 @@ class ValveLink:
         self._flags = 0
         self._seq = 0
         self.session = 0                          # the MSP430's, from its latest STATUS
+        self.arm_refusal: Optional[str] = None    # why the MSP430 refused our latest ARM
+        self._sent_type = bytearray(256)          # message type of our frame with each seq
         self._rx_seq: Optional[int] = None
         self._sent_t: list[Optional[float]] = [None] * 256
         self._pings: dict[int, float] = {}
@@ -195,6 +217,7 @@ class ValveLink:
         key = self.arm_key if key is None else key
         if key is None:
             raise ValueError("arm needs the MSP430's arm key (link.arm_key in the configuration)")
+        self.arm_refusal = None
         self._send(P.T_ARM, P.key_payload(int(key)))
 
     def disarm(self) -> None:
@@ -240,6 +263,11 @@ class ValveLink:
     def failsafe(self) -> bool:
         return bool(self._flags & P.F_FAILSAFE)
 
+    @property
+    def locked_out(self) -> bool:
+        """The MSP430 refuses every ARM for now (too many wrong keys), as its latest frame says."""
+        return bool(self._flags & P.F_LOCKED_OUT)
+
     def link_up(self, timeout_s: float = 0.3) -> bool:
         """Something valid came from the MSP430 within timeout_s (telemetry comes every 100 ms)."""
         return self.last_rx_t is not None and self.clock() - self.last_rx_t <= timeout_s
@@ -267,6 +295,7 @@ class ValveLink:
         self._seq = (seq + 1) & 0xFF
         self._queue.append((msg_type, P.encode(seq, msg_type, payload)))
         self._sent_t[seq] = None
+        self._sent_type[seq] = msg_type
         self._flush()
 
     def _flush(self) -> None:
@@ -359,6 +388,9 @@ class ValveLink:
                     self._sent_t[msg.ack_seq] = None
                 self.last_status = msg
                 self._flags = msg.flags
+                if self._sent_type[msg.ack_seq] == P.T_ARM:
+                    self._sent_type[msg.ack_seq] = 0
+                    self.arm_refusal = arm_refusal_text(msg)
                 if msg.session != self.session:
                     self.session = msg.session
                     self.stats.session_changes += 1

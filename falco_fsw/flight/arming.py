@@ -34,6 +34,7 @@ _STRAY_GRACE_S = 0.5
 
 
 class ArmLink(Protocol):
+    """``arm_refusal`` (optional): why the MSP430 refused the latest ARM, None while it has not."""
     def arm(self, key: int) -> None: ...
     def disarm(self) -> None: ...
 
@@ -166,9 +167,12 @@ class Arming:
         if self.phase is ArmPhase.DISARMED:
             self._disarm_stray(t_s, bool(msp430_armed))
         elif self.phase is ArmPhase.WAITING_MSP430:
+            refusal = getattr(self.link, "arm_refusal", None)
             if msp430_armed:
                 self.phase = ArmPhase.ARMED
                 self._decide(t_s, True, "MSP430 armed after its warning: vehicle armed")
+            elif refusal:                          # a wrong key or a lockout: no point waiting
+                self.disarm(t_s, refusal)
             elif t_s >= self.deadline_s:
                 self.disarm(t_s, f"MSP430 did not confirm arming within {self.timeout_s:g} s")
 

@@ -391,8 +391,9 @@ class LinkedValvePort:
             self.emulator.run_offclock(int(round(self.emulator.arm_warning_s * 1e3)) + 5, host=self.link.poll)
             self.link.poll()
             if not self.emulator.armed:
-                raise RuntimeError("the emulated MSP430 did not arm: link.arm_key differs from the "
-                                   f"firmware's key (0x{self.emulator.arm_key:08X})")
+                # the key itself is not printed: a host library built with a vehicle's key has it
+                raise RuntimeError("the emulated MSP430 did not arm: "
+                                   + (self.link.arm_refusal or "no confirmation after its warning"))
 
     def command(self, duty_counts) -> None:
         self._pressure()

@@ -17,6 +17,15 @@
 #define FALCO_FW_ARM_KEY 0x464C4B34ul
 #endif
 
+/* Brute force of the key over the UART: after this many wrong keys in a row every ARM
+ * is refused, the right key too, for FALCO_FW_ARM_LOCKOUT_MS (1 ms ticks; at most
+ * 65535), with the buzzer beeping FALCO_FW_LOCKOUT_BEEP_MS on / off (faster than the
+ * arming warning, so the two are told apart). 3 guesses a minute: the 2^31 tries of an average
+ * search take 1 360 years. Mirrored by falco_fsw/drivers/protocol.py. */
+#define FALCO_FW_ARM_MAX_WRONG_KEYS 3u
+#define FALCO_FW_ARM_LOCKOUT_MS 60000u
+#define FALCO_FW_LOCKOUT_BEEP_MS 100u
+
 /* No valid valve command for this long: every valve shut. */
 #define FALCO_FW_FAILSAFE_MS 100u
 /* TELEMETRY period. */

@@ -15,6 +15,8 @@ static uint8_t wdt_reset;
 static uint8_t buzzer_on;
 static uint8_t last_seq, have_seq;
 static uint8_t session;
+static uint8_t wrong_keys;
+static uint16_t lockout_ms;
 static uint8_t tx_seq;
 static uint8_t last_result;
 static uint16_t duty[FALCO_FW_N_VALVES];
@@ -72,7 +74,7 @@ uint8_t falco_fw_flags(void)
 {
     return (uint8_t)((state == ST_ARMED ? FALCO_FLAG_ARMED : 0u) | (state == ST_ARMING ? FALCO_FLAG_ARMING : 0u)
                      | (failsafe ? FALCO_FLAG_FAILSAFE : 0u) | (wdt_reset ? FALCO_FLAG_WDT_RESET : 0u)
-                     | (buzzer_on ? FALCO_FLAG_BUZZER : 0u));
+                     | (buzzer_on ? FALCO_FLAG_BUZZER : 0u) | (lockout_ms ? FALCO_FLAG_LOCKED_OUT : 0u));
 }
 
 /* A whole frame or nothing: the host's decoder must never see half a frame. */
@@ -164,6 +166,40 @@ static uint8_t valve_command(const falco_frame_t *f)
     return FALCO_R_OK;
 }
 
+/* The key is not even compared during a lockout, and a try then does not extend it: the
+ * lockout ends at a time the operator can know, whatever an attacker keeps sending. */
+static uint8_t arm_command(const falco_frame_t *f)
+{
+    if (f->len != FALCO_LEN_ARM)
+        return FALCO_R_BAD_LENGTH;
+    if (lockout_ms)
+        return FALCO_R_LOCKED_OUT;
+    if (falco_get32(f->payload) != (uint32_t)FALCO_FW_ARM_KEY) {
+        if (++wrong_keys >= FALCO_FW_ARM_MAX_WRONG_KEYS) {
+            wrong_keys = 0;
+            lockout_ms = FALCO_FW_ARM_LOCKOUT_MS;
+            if (state != ST_ARMING) {        /* the arming warning keeps its own pattern */
+                beep_ms = 0;
+                set_buzzer(1);
+            }
+        }
+        return FALCO_R_BAD_KEY;
+    }
+    wrong_keys = 0;
+    if (state == ST_DISARMED) {
+        state = ST_ARMING;
+        new_session((uint8_t)uptime_ms);
+        arm_remaining = FALCO_FW_ARM_WARNING_MS;
+        beep_ms = 0;
+        set_buzzer(1);
+        if (!arm_remaining) {
+            state = ST_ARMED;
+            set_buzzer(0);
+        }
+    }
+    return FALCO_R_OK;
+}
+
 static void handle(const falco_frame_t *f)
 {
     uint8_t r;
@@ -172,24 +208,7 @@ static void handle(const falco_frame_t *f)
         r = valve_command(f);
         break;
     case FALCO_T_ARM:
-        if (f->len != FALCO_LEN_ARM)
-            r = FALCO_R_BAD_LENGTH;
-        else if (falco_get32(f->payload) != (uint32_t)FALCO_FW_ARM_KEY)
-            r = FALCO_R_BAD_KEY;
-        else {
-            if (state == ST_DISARMED) {
-                state = ST_ARMING;
-                new_session((uint8_t)uptime_ms);
-                arm_remaining = FALCO_FW_ARM_WARNING_MS;
-                beep_ms = 0;
-                set_buzzer(1);
-                if (!arm_remaining) {
-                    state = ST_ARMED;
-                    set_buzzer(0);
-                }
-            }
-            r = FALCO_R_OK;
-        }
+        r = arm_command(f);
         break;
     case FALCO_T_DISARM:
         if (f->len != FALCO_LEN_DISARM)
@@ -231,6 +250,8 @@ void falco_fw_init(void)
     last_seq = 0;
     have_seq = 0;
     session = 0;
+    wrong_keys = 0;
+    lockout_ms = 0;
     tx_seq = 0;
     last_result = FALCO_R_OK;
     ms_since_cmd = FALCO_FW_FAILSAFE_MS;
@@ -276,14 +297,20 @@ void falco_fw_tick_1ms(void)
         new_session(0);
         shut_all();
     }
-    if (state == ST_ARMING) {
-        if (--arm_remaining == 0) {
-            state = ST_ARMED;
-            set_buzzer(0);
-        } else if (++beep_ms >= FALCO_FW_BEEP_MS) {   /* no divide: the G2553 has none */
+    if (lockout_ms)
+        lockout_ms--;
+    if (state == ST_ARMING && --arm_remaining == 0) {
+        state = ST_ARMED;
+        beep_ms = 0;
+        set_buzzer(lockout_ms != 0);
+    } else if (state == ST_ARMING || lockout_ms) {
+        /* The warning's pattern wins over the lockout's. No divide: the G2553 has none. */
+        if (++beep_ms >= (state == ST_ARMING ? FALCO_FW_BEEP_MS : FALCO_FW_LOCKOUT_BEEP_MS)) {
             beep_ms = 0;
             set_buzzer((uint8_t)!buzzer_on);
         }
+    } else {
+        set_buzzer(0);
     }
     if (++telem_timer >= FALCO_FW_TELEMETRY_MS) {
         telem_timer = 0;
@@ -330,6 +357,8 @@ uint32_t falco_fw_stat(uint8_t which)
     case FALCO_STAT_LAST_RESULT: return last_result;
     case FALCO_STAT_TX_PENDING: return (uint8_t)(tx_head - tx_tail);
     case FALCO_STAT_SESSION: return session;
+    case FALCO_STAT_LOCKOUT_MS: return lockout_ms;
+    case FALCO_STAT_WRONG_KEYS: return wrong_keys;
     default: return 0;
     }
 }

@@ -616,6 +616,114 @@ static void test_only_the_current_session_opens(void)
     CHECK(all_shut(), "a shut in another session shuts");
 }
 
+static int locked_out(void)
+{
+    return (falco_fw_flags() & FALCO_FLAG_LOCKED_OUT) != 0;
+}
+
+/* Issue 14, finding 3: a 32-bit key with no lockout can be brute-forced over the UART. */
+static void test_wrong_keys_lock_arming_out(void)
+{
+    unsigned k, t, toggles = 0, last;
+    uint8_t s;
+    reset();
+    for (k = 1; k < FALCO_FW_ARM_MAX_WRONG_KEYS; k++) {
+        send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ k);
+        CHECK(rx.result == FALCO_R_BAD_KEY && !locked_out() && !falco_fw_host_buzzer(), "wrong key %u", k);
+    }
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ 0x80000000u);
+    CHECK(rx.result == FALCO_R_BAD_KEY && locked_out() && (rx.flags & FALCO_FLAG_LOCKED_OUT),
+          "the %uth wrong key in a row locks out, and its STATUS says so", FALCO_FW_ARM_MAX_WRONG_KEYS);
+    CHECK(falco_fw_host_buzzer() && (falco_fw_flags() & FALCO_FLAG_BUZZER), "the buzzer sounds at once");
+    s = core_session();
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    CHECK(rx.result == FALCO_R_LOCKED_OUT && !(falco_fw_flags() & (FALCO_FLAG_ARMING | FALCO_FLAG_ARMED))
+          && core_session() == s, "the right key is refused during the lockout");
+    send_empty(FALCO_T_DISARM);
+    CHECK(rx.result == FALCO_R_OK && locked_out(), "DISARM works, and does not end the lockout");
+    last = falco_fw_host_buzzer();
+    for (t = 1; t < FALCO_FW_ARM_LOCKOUT_MS; t++) {
+        falco_fw_tick_1ms();
+        if (falco_fw_host_buzzer() != last)
+            toggles++;
+        last = falco_fw_host_buzzer();
+        if (t == FALCO_FW_ARM_LOCKOUT_MS / 2) {
+            send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+            CHECK(rx.result == FALCO_R_LOCKED_OUT && !falco_fw_armed(), "right key refused half-way");
+            send_key(FALCO_T_ARM, 0u);
+            CHECK(rx.result == FALCO_R_LOCKED_OUT, "a key during the lockout is not even compared");
+        }
+        if (!locked_out()) {
+            CHECK(0, "lockout over after %u ms, before %u", t, FALCO_FW_ARM_LOCKOUT_MS);
+            break;
+        }
+        drain();
+    }
+    CHECK(toggles >= FALCO_FW_ARM_LOCKOUT_MS / FALCO_FW_LOCKOUT_BEEP_MS - 2, "buzzer pattern: %u toggles", toggles);
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    CHECK(rx.result == FALCO_R_LOCKED_OUT, "still refused at the lockout's last millisecond");
+    tick(1);
+    CHECK(!locked_out() && !falco_fw_host_buzzer(), "lockout over after exactly %u ms, buzzer off",
+          FALCO_FW_ARM_LOCKOUT_MS);
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    CHECK(rx.result == FALCO_R_OK && (rx.flags & FALCO_FLAG_ARMING), "the right key arms after the lockout");
+    tick(FALCO_FW_ARM_WARNING_MS);
+    CHECK(falco_fw_armed(), "armed");
+}
+
+/* Only consecutive wrong keys count: a right key (not locked out) starts the count again. */
+static void test_a_right_key_resets_the_wrong_key_count(void)
+{
+    unsigned k;
+    reset();
+    for (k = 1; k < FALCO_FW_ARM_MAX_WRONG_KEYS; k++)
+        send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ k);
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    CHECK(rx.result == FALCO_R_OK && !locked_out(), "a right key before the limit arms");
+    send_empty(FALCO_T_DISARM);
+    for (k = 1; k < FALCO_FW_ARM_MAX_WRONG_KEYS; k++)
+        send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ k);
+    CHECK(!locked_out(), "the count started again after the right key");
+    send_key(FALCO_T_ARM, 0u);
+    CHECK(locked_out(), "locked out at %u in a row", FALCO_FW_ARM_MAX_WRONG_KEYS);
+}
+
+/* Wrong keys while armed lock out further ARMs and sound the buzzer, but the vehicle
+ * stays armed and commanded; DISARM works; arming's own warning is not disturbed. */
+static void test_lockout_while_armed_or_arming(void)
+{
+    unsigned k, t, beeps = 0, last = 0;
+    reset();
+    arm();
+    send_valve(500, 500, 500, 500);
+    for (k = 0; k < FALCO_FW_ARM_MAX_WRONG_KEYS; k++)
+        send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ (k + 1u));
+    CHECK(locked_out() && falco_fw_armed() && falco_fw_duty(0) == 500, "armed and open, now locked out");
+    for (t = 0; t < 200; t += 20) {
+        send_valve(600, 600, 600, 600);
+        tick(20);
+    }
+    CHECK(falco_fw_duty(1) == 600, "commands still apply");
+    send_empty(FALCO_T_DISARM);
+    CHECK(!falco_fw_armed() && all_shut(), "DISARM during a lockout");
+    /* a lockout that begins during the warning: the warning's own beeping continues */
+    reset();
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    for (k = 0; k < FALCO_FW_ARM_MAX_WRONG_KEYS; k++)
+        send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ (k + 1u));
+    for (t = 1; t < FALCO_FW_ARM_WARNING_MS; t++) {
+        falco_fw_tick_1ms();
+        if (falco_fw_host_buzzer() && !last)
+            beeps++;
+        last = falco_fw_host_buzzer();
+    }
+    CHECK(beeps == FALCO_FW_ARM_WARNING_MS / (2 * FALCO_FW_BEEP_MS), "the warning beeped %u times", beeps);
+    tick(1);
+    CHECK(falco_fw_armed() && locked_out() && falco_fw_host_buzzer(),
+          "armed after the warning; then the lockout's pattern");
+    drain();
+}
+
 static void test_soft_channel_limits(void)
 {
     reset();
@@ -643,6 +751,9 @@ int main(int argc, char **argv)
     test_session_changes();
     test_replay_after_a_failsafe_never_reopens();
     test_only_the_current_session_opens();
+    test_wrong_keys_lock_arming_out();
+    test_a_right_key_resets_the_wrong_key_count();
+    test_lockout_while_armed_or_arming();
     printf("test_core: %d checks, %d failures\n", checks, failures);
     return failures ? 1 : 0;
 }
