@@ -38,11 +38,16 @@ class ConfigError(ValueError):
         super().__init__(f"{where}{key_path}: got {value!r}, expected {expected}")
 
 
+# What a secret key's value is replaced with wherever the configuration is written out.
+REDACTED = "<redacted>"
+
+
 def spec(*, ge=None, gt=None, le=None, lt=None, choices=None, length=None,
-         unit: str = "", default=dataclasses.MISSING, doc: str = ""):
-    """A dataclass field with validation metadata."""
+         unit: str = "", default=dataclasses.MISSING, doc: str = "", secret: bool = False):
+    """A dataclass field with validation metadata. ``secret``: its value is never written
+    out (flight log headers, error messages): as_dict(redact=True) gives REDACTED."""
     meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices,
-            "length": length, "unit": unit, "doc": doc}
+            "length": length, "unit": unit, "doc": doc, "secret": secret}
     if default is dataclasses.MISSING:
         return field(metadata=meta)
     if isinstance(default, (list, dict)):
@@ -339,8 +344,9 @@ class Link:
     """The Pi <-> MSP430 valve link (docs/protocol.md, docs/firmware.md)."""
     port: str = spec(default="/dev/serial0", doc="pyserial URL or device of the MSP430's UART")
     baud: int = spec(default=115200, ge=1200, le=1000000, unit="baud", doc="8N1")
-    arm_key: int = spec(default=0x464C4B34, ge=0, le=0xFFFFFFFF,
-                        doc="32-bit key of the ARM frame; must equal the firmware's FALCO_FW_ARM_KEY")
+    arm_key: int = spec(default=0x464C4B34, ge=0, le=0xFFFFFFFF, secret=True,
+                        doc="32-bit key of the ARM frame; must equal the firmware's FALCO_FW_ARM_KEY; one per "
+                        "vehicle (docs/service.md); never written to flight logs")
     arm_warning_s: float = spec(default=7.0, ge=0, le=65.0, unit="s", doc="the firmware's buzzer warning "
                                 "before it drives valves (FALCO_FW_ARM_WARNING_MS; reported in PONG)")
     failsafe_s: float = spec(default=0.1, gt=0, le=1.0, unit="s", doc="the firmware shuts every valve after "
@@ -401,13 +407,25 @@ def load_text(text: str, source: str = "<string>") -> Config:
     return cfg
 
 
-def as_dict(obj: Any) -> Any:
-    """The plain-data form of a config (for reports and logs)."""
+def as_dict(obj: Any, *, redact: bool = False) -> Any:
+    """The plain-data form of a config (for reports and logs); ``redact``: secret keys'
+    values replaced by REDACTED (what goes into a file)."""
     if dataclasses.is_dataclass(obj):
-        return {f.name: as_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        return {f.name: REDACTED if redact and f.metadata.get("secret") else as_dict(getattr(obj, f.name), redact=redact)
+                for f in dataclasses.fields(obj)}
     if isinstance(obj, tuple):
-        return [as_dict(v) for v in obj]
+        return [as_dict(v, redact=redact) for v in obj]
     return obj
+
+
+def without_redacted(data: Any) -> Any:
+    """A plain-data config with its REDACTED values left out, so that it loads again
+    (those keys take their defaults)."""
+    if isinstance(data, dict):
+        return {k: without_redacted(v) for k, v in data.items() if v != REDACTED}
+    if isinstance(data, list):
+        return [without_redacted(v) for v in data]
+    return data
 
 
 def describe(cls: type = Config, prefix: str = "") -> list[tuple[str, str, str, str]]:
@@ -483,8 +501,13 @@ def _build(tp, value, path: str, source: str):
                 raise ConfigError(sub, "<missing>", f"a value ({_type_name(hints[fname])}"
                                   f"{', ' + f.metadata['unit'] if f.metadata.get('unit') else ''})",
                                   source)
-            v = _build(hints[fname], value[fname], sub, source)
-            _check_bounds(f.metadata, v, sub, source)
+            try:
+                v = _build(hints[fname], value[fname], sub, source)
+                _check_bounds(f.metadata, v, sub, source)
+            except ConfigError as exc:
+                if not f.metadata.get("secret"):
+                    raise
+                raise ConfigError(exc.key_path, REDACTED, exc.expected, exc.source) from None
             kwargs[fname] = v
         return tp(**kwargs)
     if origin is tuple:

@@ -85,3 +85,16 @@ def test_configuration_doc_is_current():
     import gen_config_doc
     committed = (ROOT / "docs" / "configuration.md").read_text()
     assert committed == gen_config_doc.render(), "docs/configuration.md is stale: run tools/gen_config_doc.py"
+
+
+def test_a_bad_arm_key_is_reported_without_its_value():
+    """The error goes to the service's journal: a mistyped key is most of the real one."""
+    from falco_fsw.config import ConfigError, default_path, load_text
+    text = default_path().read_text()
+    line = f"arm_key: 0x{config.load().link.arm_key:08X}"
+    for bad in ("0x15EC2E7A1", "'0x5EC2E7A1'", "-1"):
+        with pytest.raises(ConfigError) as exc:
+            load_text(text.replace(line, f"arm_key: {bad}"))
+        msg = str(exc.value)
+        assert "link.arm_key" in msg and "<redacted>" in msg
+        assert "5EC2E7A1" not in msg.upper() and str(0x15EC2E7A1) not in msg and "-1" not in msg.split("expected")[0]

@@ -38,3 +38,23 @@ def test_vector_table_and_reset_entry():
     assert vec[15] == addr["_reset"]                                   # 0xFFFE
     assert vec[7] == addr["uart_rx"] and vec[8] == addr["ta0_compare"] and vec[9] == addr["ta0_period"]
     assert all(v == addr["__isr_trap"] for i, v in enumerate(vec) if i not in (7, 8, 9, 15))
+
+
+def test_another_arm_key_rebuilds_the_image_and_the_host_library(tmp_path):
+    """`make ARM_KEY=0x...` after a build with the default key must not flash the old key:
+    the key is compiled in, the objects' sources did not change."""
+    import ctypes
+    key = 0x5EC2E7A1
+    inc, fresh = tmp_path / "incremental", tmp_path / "fresh"
+    for args in ((f"B={inc}", "all", "host"), (f"B={inc}", "all", "host", f"ARM_KEY={key:#x}"),
+                 (f"B={fresh}", "all", f"ARM_KEY={key:#x}")):
+        out = _make(*args)
+        assert out.returncode == 0, out.stdout + out.stderr
+    hex_inc = (inc / "msp430" / "falco_fw.hex").read_text()
+    assert hex_inc == (fresh / "msp430" / "falco_fw.hex").read_text(), "the incremental build kept the old key"
+    lib = ctypes.CDLL(str(inc / "host" / "libfalco_fw.so"))
+    lib.falco_fw_host_arm_key.restype = ctypes.c_uint32
+    assert lib.falco_fw_host_arm_key() == key
+    before = (inc / "msp430" / "falco_fw.elf").stat().st_mtime_ns
+    assert _make(f"B={inc}", "all", f"ARM_KEY={key:#x}").returncode == 0
+    assert (inc / "msp430" / "falco_fw.elf").stat().st_mtime_ns == before, "the same key must not rebuild"

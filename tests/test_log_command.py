@@ -88,3 +88,47 @@ def test_export_to_an_unwritable_place_fails(tmp_path, capsys):
     w = _flight(tmp_path / "a.flog", n=3)
     assert main(["log", "export", str(w.path), "--csv", str(tmp_path / "no" / "dir" / "x.csv")]) == 1
     assert "cannot write" in capsys.readouterr().err
+
+
+# A vehicle's own key, as an operator would set it in /etc/falco/falco.yaml.
+SECRET_KEY = 0x5EC2E7A1
+
+
+def _secret_config():
+    text = config.default_path().read_text()
+    line = f"arm_key: 0x{config.load().link.arm_key:08X}"
+    assert line in text
+    return config.load_text(text.replace(line, f"arm_key: 0x{SECRET_KEY:08X}"))
+
+
+def _key_forms(key: int) -> list[bytes]:
+    return [str(key).encode(), f"{key:x}".encode(), f"{key:X}".encode(), key.to_bytes(4, "little"),
+            key.to_bytes(4, "big")]
+
+
+def test_the_arm_key_is_not_in_a_written_log_nor_in_what_log_info_and_export_print(tmp_path, capsys):
+    cfg = _secret_config()
+    assert cfg.link.arm_key == SECRET_KEY
+    w = FlightLogWriter(tmp_path / "k.flog", {"cycle": FIELDS}, config=cfg, meta={"scenario": "key"})
+    row = np.zeros(len(FIELDS))
+    for i in range(50):
+        row[0], row[1] = i * 0.02, i
+        w.write(0, row)
+    w.event(0.5, "arming", accepted=True, phase="WAITING_MSP430", cause="software armed; arm key sent")
+    w.close()
+    data = w.path.read_bytes()
+    for form in _key_forms(SECRET_KEY):
+        assert form not in data, form
+    d = flightlog.read(w.path)
+    assert d.header["config"]["link"]["arm_key"] == "<redacted>"
+    assert d.header["config"]["link"]["baud"] == cfg.link.baud          # the rest is all there
+    csv_path = tmp_path / "k.csv"
+    assert main(["log", "export", "--csv", str(csv_path), str(w.path)]) == 0
+    assert main(["log", "info", str(w.path)]) == 0
+    printed = capsys.readouterr()
+    shown = (printed.out + printed.err).encode() + csv_path.read_bytes()
+    for form in _key_forms(SECRET_KEY)[:3]:
+        assert form not in shown, form
+    # the configuration still loads from the header (plots, replay), with the default key
+    back = logcmd.config_of(d)
+    assert back is not None and back.link.arm_key != SECRET_KEY and back.rcs == cfg.rcs

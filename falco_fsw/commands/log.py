@@ -170,14 +170,15 @@ def export(args) -> int:
 
 
 def config_of(d: flightlog.FlightLogData):
-    """The configuration the flight flew with (the log's header), or None."""
+    """The configuration the flight flew with (the log's header), or None. Its secrets
+    were not logged: they take their defaults here."""
     import json
     from falco_fsw import config
     c = d.header.get("config")
     if not c:
         return None
     try:
-        return config.load_text(json.dumps(c), source=f"{d.path} header")
+        return config.load_text(json.dumps(config.without_redacted(c)), source=f"{d.path} header")
     except config.ConfigError:
         return None
 

@@ -6,7 +6,9 @@ File layout (little-endian)::
     record  FA 1C | u16 n | u8 type | n bytes of payload | u32 CRC-32 of (n, type, payload)
 
 The header's JSON holds the format version, the creation time, the software version,
-the whole configuration, free metadata and the *streams*: each stream is a table
+the whole configuration but its secrets (``link.arm_key`` is stored as "<redacted>":
+a log is copied off the vehicle and shared, the key must stay on it), free metadata
+and the *streams*: each stream is a table
 with named float columns (``cycle`` every control cycle; a simulated flight adds
 ``truth``). A stream record (type 0x10 + stream index) is one row: n/8 float64. An
 event record (type 0x01) is JSON {t_s, kind, ...}; the closing record (type 0x02) is
@@ -120,7 +122,7 @@ class FlightLogWriter:
                   "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                   "software": f"falco-fsw {__version__}",
                   "streams": {n: list(c) for n, c in streams.items()},
-                  "config": as_dict(config) if config is not None else None,
+                  "config": as_dict(config, redact=True) if config is not None else None,
                   "meta": meta or {}}
         blob = json.dumps(header, separators=(",", ":"), default=_json_default).encode()
         head = MAGIC + _U32.pack(len(blob)) + blob + _CRC.pack(zlib.crc32(blob))

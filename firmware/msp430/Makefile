@@ -38,11 +38,18 @@ MCU_CFLAGS := --target=msp430 -mmcu=msp430g2553 -Os -std=c11 -ffreestanding -fno
 HOST_CFLAGS := -O2 -g -std=c11 -fPIC -Iinclude $(WARN) $(KEYDEF)
 SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 
-.PHONY: all host test fuzz flash clean size p1-atomic
+.PHONY: all host test fuzz flash clean size p1-atomic FORCE
+
+# The key is compiled in: a build with another ARM_KEY must recompile although no source
+# changed (else `make ARM_KEY=... flash` after a default build flashes the default key).
+# The stamp is rewritten, and so newer than what depends on it, only when the key differs.
+KEY_STAMP := $(B)/arm_key.stamp
+$(KEY_STAMP): FORCE
+	@mkdir -p $(B); echo '$(ARM_KEY)' | cmp -s - $@ || echo '$(ARM_KEY)' > $@
 
 all: $(BM)/falco_fw.hex size p1-atomic
 
-$(BM)/%.o: %.c $(HDRS) | $(BM)/src $(BM)/chip
+$(BM)/%.o: %.c $(HDRS) $(KEY_STAMP) | $(BM)/src $(BM)/chip
 	$(CLANG) $(MCU_CFLAGS) -c $< -o $@
 
 $(BM)/src $(BM)/chip $(BH):
@@ -73,19 +80,19 @@ p1-atomic: $(BM)/falco_fw.elf
 
 host: $(BH)/libfalco_fw.so
 
-$(BH)/libfalco_fw.so: $(CORE) host/hal_host.c $(HDRS) | $(BH)
+$(BH)/libfalco_fw.so: $(CORE) host/hal_host.c $(HDRS) $(KEY_STAMP) | $(BH)
 	$(CC) $(HOST_CFLAGS) -shared -o $@ $(CORE) host/hal_host.c
 
-$(BH)/test_core: tests/test_core.c $(CORE) host/hal_host.c $(HDRS) | $(BH)
+$(BH)/test_core: tests/test_core.c $(CORE) host/hal_host.c $(HDRS) $(KEY_STAMP) | $(BH)
 	$(CLANG) $(HOST_CFLAGS) $(SAN) -o $@ tests/test_core.c $(CORE) host/hal_host.c
 
 # The chip's hardware layer on the host, against a fake register file and a timer model.
-$(BH)/test_chip_hal: tests/test_chip_hal.c tests/chip_regs.c chip/hal_msp430.c $(CORE) host/hal_host.c $(HDRS) | $(BH)
+$(BH)/test_chip_hal: tests/test_chip_hal.c tests/chip_regs.c chip/hal_msp430.c $(CORE) host/hal_host.c $(HDRS) $(KEY_STAMP) | $(BH)
 	$(CLANG) $(HOST_CFLAGS) -Wno-conversion -D__MSP430G2553__ -isystem $(MSP_INC) $(SAN) -o $@ \
 	  tests/test_chip_hal.c tests/chip_regs.c $(CORE)
 
 # The fuzzer arms with a 5 ms warning so that half its inputs start armed cheaply.
-$(BH)/fuzz_parser: tests/fuzz_parser.c $(CORE) host/hal_host.c $(HDRS) | $(BH)
+$(BH)/fuzz_parser: tests/fuzz_parser.c $(CORE) host/hal_host.c $(HDRS) $(KEY_STAMP) | $(BH)
 	$(CLANG) $(HOST_CFLAGS) -DFALCO_FW_ARM_WARNING_MS=5u -fsanitize=fuzzer,address,undefined \
 	  -fno-sanitize-recover=all -o $@ tests/fuzz_parser.c $(CORE) host/hal_host.c
 
