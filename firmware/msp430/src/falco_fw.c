@@ -145,11 +145,13 @@ static uint8_t valve_command(const falco_frame_t *f)
             return FALCO_R_BAD_VALUE;     /* the whole frame is refused */
         any |= d[v];
     }
-    /* Duplicates never count; an old frame only while a command stream is live, so a
-     * restarted host (seq from 0) is heard once the failsafe has shut the valves.
-     * A shut is exempt: replayed or not it can only close valves, and one forged frame
-     * far ahead in sequence must not make the host's own shuts look old. Accepting it
-     * moves the window to its seq, so the host's commands after its shut are heard. */
+    /* A frame of an earlier session was sent before the last ARM, failsafe or DISARM:
+     * replayed, it must not bring its duty back. Within the session, duplicates never
+     * count; an old frame only while a command stream is live, so a restarted host (seq
+     * from 0) is heard once the failsafe has shut the valves.
+     * A shut is exempt from both: replayed or not it can only close valves, and one
+     * forged frame far ahead in sequence must not make the host's own shuts look old.
+     * Accepting it moves the window to its seq, so the host's commands after it are heard. */
     if (any && f->payload[8] != session)
         return FALCO_R_STALE_SESSION;
     if (any && have_seq && (f->seq == last_seq
