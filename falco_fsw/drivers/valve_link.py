@@ -15,9 +15,11 @@ learnt from the latest STATUS. The MSP430 changes it at ARM, DISARM and at its
 failsafe, and refuses a non-zero command of another session (``stale_session``), so
 a frame from before a failsafe can never re-open a valve. After a failsafe our first
 command is therefore refused; its STATUS carries the new session and the next
-command is applied: one cycle of recovery. A shut is applied in any session. Serial errors are
-counted and flagged (``link_error``); the firmware's 100 ms failsafe shuts the valves
-when our frames stop arriving, whatever the reason.
+command is applied: one cycle of recovery. A shut is applied in any session.
+
+Serial errors are counted and flagged (``link_error``); the firmware's 100 ms failsafe
+shuts the valves when our frames stop arriving, whatever the reason. A refused ARM is
+named in ``arm_refusal`` (a wrong key, or the firmware's lockout after too many).
 """
 from __future__ import annotations
 
