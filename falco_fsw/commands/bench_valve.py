@@ -192,7 +192,10 @@ def _arm(bl: BenchLink, cfg, out, cmd: str) -> bool:
             _say(f"armed after {took:.1f} s", out, flush=True)
             bl.watch_link = True
             return True
-    _err(cmd, "the MSP430 did not arm (key or link wrong?): no valve opened")
+        if bl.link.arm_refusal:
+            break
+    _err(cmd, f"the MSP430 did not arm ({bl.link.arm_refusal or 'no confirmation: key or link wrong?'}): "
+              "no valve opened")
     return False
 
 

@@ -8,9 +8,18 @@ to the MSP430 emulator, ``loop://`` in tests — plus ``arm``, ``disarm``, ``pin
 Never blocks and never raises in the loop: the port is opened with ``timeout=0``
 (reads return what is there) and writes go through a small queue drained with
 non-blocking writes. A queued valve command that has not started on the wire is
-replaced by a newer one (a stale duty is worse than none). Serial errors are
-counted and flagged (``link_error``); the firmware's 100 ms failsafe shuts the valves
-when our frames stop arriving, whatever the reason.
+replaced by a newer one (a stale duty is worse than none).
+
+Sessions (docs/protocol.md): every valve command carries the MSP430's session number,
+learnt from the latest STATUS. The MSP430 changes it at ARM, DISARM and at its
+failsafe, and refuses a non-zero command of another session (``stale_session``), so
+a frame from before a failsafe can never re-open a valve. After a failsafe our first
+command is therefore refused; its STATUS carries the new session and the next
+command is applied: one cycle of recovery. A shut is applied in any session.
+
+Serial errors are counted and flagged (``link_error``); the firmware's 100 ms failsafe
+shuts the valves when our frames stop arriving, whatever the reason. A refused ARM is
+named in ``arm_refusal`` (a wrong key, or the firmware's lockout after too many).
 """
 from __future__ import annotations
 
@@ -24,10 +33,30 @@ from typing import Callable, Optional
 
 from falco_fsw.drivers import protocol as P
 
-__all__ = ["ValveLink", "LinkStats", "open_port"]
+__all__ = ["ValveLink", "LinkStats", "open_port", "arm_refusal_text"]
 
 _RTT_WINDOW = 512
 _READ_CHUNK = 4096
+
+_LOCKOUT = (f"the MSP430 is locked out: it refuses every ARM, the right key too, for "
+            f"{P.ARM_LOCKOUT_MS // 1000} s after {P.ARM_MAX_WRONG_KEYS} wrong arm keys in a row (its buzzer "
+            "beeps fast meanwhile); check link.arm_key against the firmware's key (make ARM_KEY=...) and "
+            "arm again after the lockout")
+_BAD_KEY = ("the MSP430 refused a wrong arm key (bad_key): link.arm_key is not the firmware's key "
+            "(make ARM_KEY=...)")
+
+
+def arm_refusal_text(status: P.Status) -> Optional[str]:
+    """Why the MSP430 refused an ARM, from the STATUS that answered it; None if it did not."""
+    if status.result == P.R_LOCKED_OUT:
+        return _LOCKOUT
+    if status.result == P.R_BAD_KEY:
+        if status.locked_out:
+            return f"{_BAD_KEY}; that made {P.ARM_MAX_WRONG_KEYS} wrong arm keys in a row: {_LOCKOUT}"
+        return _BAD_KEY
+    if status.result == P.R_OK:
+        return None
+    return f"the MSP430 refused the ARM ({status.result_name})"
 
 
 def _raw_fd_port(port) -> bool:
@@ -78,6 +107,7 @@ class LinkStats:
     pongs: int = 0
     unexpected_frames: int = 0     # types or lengths we do not expect from the MSP430
     rx_seq_gaps: int = 0           # MSP430 frames missing between two we got
+    session_changes: int = 0       # new session numbers seen in STATUS (ARM, DISARM, failsafe)
     results: dict = field(default_factory=dict)   # STATUS result name -> count
     ping_rtt_s: deque = field(default_factory=lambda: deque(maxlen=_RTT_WINDOW))
     command_rtt_s: deque = field(default_factory=lambda: deque(maxlen=_RTT_WINDOW))
@@ -114,6 +144,9 @@ class ValveLink:
         self.link_error: Optional[str] = None
         self._flags = 0
         self._seq = 0
+        self.session = 0                          # the MSP430's, from its latest STATUS
+        self.arm_refusal: Optional[str] = None    # why the MSP430 refused our latest ARM
+        self._sent_type = bytearray(256)          # message type of our frame with each seq
         self._rx_seq: Optional[int] = None
         self._sent_t: list[Optional[float]] = [None] * 256
         self._pings: dict[int, float] = {}
@@ -123,7 +156,7 @@ class ValveLink:
         self._inflight_type = 0
         self._inflight_started = False
         self._queue: deque[tuple[int, bytes]] = deque()   # (type, frame) not yet started
-        self._zero = P.valve_payload((0,) * P.N_VALVES)
+        self._zero = P.valve_payload((0,) * P.N_VALVES, 0)
         self._raw_fd = _raw_fd_port(port)
 
     @classmethod
@@ -153,7 +186,7 @@ class ValveLink:
     def command(self, duty_counts) -> None:
         self.stats.commands += 1
         try:
-            payload = P.valve_payload(self._duties(duty_counts))
+            payload = P.valve_payload(self._duties(duty_counts), self.session)
         except (P.ProtocolError, TypeError, ValueError, OverflowError):
             self.stats.bad_commands += 1
             payload = self._zero
@@ -187,6 +220,7 @@ class ValveLink:
         key = self.arm_key if key is None else key
         if key is None:
             raise ValueError("arm needs the MSP430's arm key (link.arm_key in the configuration)")
+        self.arm_refusal = None
         return self._send(P.T_ARM, P.key_payload(int(key)))
 
     def disarm(self) -> int:
@@ -265,6 +299,11 @@ class ValveLink:
         tm = self.telemetry
         return None if tm is None else tm.duties
 
+    @property
+    def locked_out(self) -> bool:
+        """The MSP430 refuses every ARM for now (too many wrong keys), as its latest frame says."""
+        return bool(self._flags & P.F_LOCKED_OUT)
+
     def link_up(self, timeout_s: float = 0.3) -> bool:
         """Something valid came from the MSP430 within timeout_s (telemetry comes every 100 ms)."""
         return self.last_rx_t is not None and self.clock() - self.last_rx_t <= timeout_s
@@ -292,6 +331,7 @@ class ValveLink:
         self._seq = (seq + 1) & 0xFF
         self._queue.append((msg_type, P.encode(seq, msg_type, payload)))
         self._sent_t[seq] = None
+        self._sent_type[seq] = msg_type
         self._flush()
         return seq
 
@@ -385,6 +425,13 @@ class ValveLink:
                     self._sent_t[msg.ack_seq] = None
                 self.last_status = msg
                 self._flags = msg.flags
+                if self._sent_type[msg.ack_seq] == P.T_ARM:
+                    self._sent_type[msg.ack_seq] = 0
+                    self.arm_refusal = arm_refusal_text(msg)
+                if msg.session != self.session:
+                    self.session = msg.session
+                    self.stats.session_changes += 1
+                    self._zero = P.valve_payload((0,) * P.N_VALVES, msg.session)
             elif isinstance(msg, P.Telemetry):
                 self.stats.telemetry_frames += 1
                 self.telemetry = msg

@@ -34,8 +34,12 @@ _STRAY_GRACE_S = 0.5
 
 
 class ArmLink(Protocol):
-    def arm(self, key: int) -> None: ...
-    def disarm(self) -> None: ...
+    """``arm_refusal``: why the MSP430 refused the latest ARM, None while it has not."""
+    arm_refusal: Optional[str]
+
+    def arm(self, key: Optional[int] = None) -> int: ...
+
+    def disarm(self) -> int: ...
 
 
 class ArmPhase(enum.Enum):
@@ -166,9 +170,12 @@ class Arming:
         if self.phase is ArmPhase.DISARMED:
             self._disarm_stray(t_s, bool(msp430_armed))
         elif self.phase is ArmPhase.WAITING_MSP430:
+            refusal = self.link.arm_refusal
             if msp430_armed:
                 self.phase = ArmPhase.ARMED
                 self._decide(t_s, True, "MSP430 armed after its warning: vehicle armed")
+            elif refusal:                          # a wrong key or a lockout: no point waiting
+                self.disarm(t_s, refusal)
             elif t_s >= self.deadline_s:
                 self.disarm(t_s, f"MSP430 did not confirm arming within {self.timeout_s:g} s")
 

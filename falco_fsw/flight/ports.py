@@ -56,7 +56,10 @@ class ValvePort(Protocol):
 
 @runtime_checkable
 class ValveLinkPort(Protocol):
-    """The MSP430: duties, arming, and what it reports (health, applied duties, supply)."""
+    """The MSP430: duties, arming, and what it reports (health, applied duties, supply).
+    ``arm_refusal``: why it refused the latest ARM (a wrong key, a lockout), else None."""
+
+    arm_refusal: Optional[str]
 
     def command(self, duty_counts: np.ndarray) -> None: ...
 

@@ -41,6 +41,7 @@ class InProcessMsp430:
         self.failsafe = True
         self.cut = False                  # fault injection: the link goes silent both ways
         self.bad_keys = 0
+        self.arm_refusal: Optional[str] = None
         self.commands = 0
         self.duty_log: list[tuple[float, tuple[int, ...]]] = []
 
@@ -71,8 +72,10 @@ class InProcessMsp430:
     def arm(self, key: Optional[int] = None) -> int:
         if self.cut:
             return 0
+        self.arm_refusal = None
         if key is not None and int(key) != self.arm_key:
             self.bad_keys += 1
+            self.arm_refusal = "wrong arm key (bad_key)"
             return 0
         if not self._armed and self._armed_at is None:
             self._armed_at = self._now() + self.arm_warning_s

@@ -291,7 +291,9 @@ def test_bench_valve_killed_by_sigterm_sighup_or_sigkill_never_leaves_an_arming_
             assert t_open < t_kill - 0.1
             if sig == signal.SIGKILL:
                 t_safe = watch.wait_for(armed_shut, 2.0, after_t=t_kill)
-                assert t_safe - t_kill <= 0.1 + 0.02                # the firmware's failsafe, 100 ms
+                # the firmware's failsafe: 100 ms after the last frame it took off its UART, which
+                # on a loaded host can reach it up to a feed period after this clock read t_kill
+                assert t_safe - t_kill <= 0.1 + bench_valve.FEED_PERIOD_S + 0.03
                 assert emu.armed                                    # nobody left to disarm it
             else:
                 t_safe = watch.wait_for(disarmed_shut, 2.0, after_t=t_kill)
@@ -341,3 +343,17 @@ def test_bench_valve_starts_from_a_disarmed_msp430(monkeypatch):
     t_open = _opened(changes)[0][0]
     assert t_open - 7.5 >= CFG.link.arm_warning_s           # the warning sounded again, whole
     assert "armed after 7." in out.getvalue()
+
+
+def test_valve_with_a_wrong_key_says_so_and_opens_nothing(monkeypatch, tmp_path, capsys):
+    text = config.default_path().read_text()
+    line = f"arm_key: 0x{CFG.link.arm_key:08X}"
+    assert line in text
+    p = tmp_path / "cfg.yaml"
+    p.write_text(text.replace(line, "arm_key: 0x12345678"))
+    rec = Recorder(monkeypatch)
+    code = bench_valve.valve(_args("valve", "1", "--thrust", "0.2", "--for", "1", "--arm", "--sim",
+                                   "--config", str(p)), read=lambda q: "OPEN R1", out=io.StringIO())
+    err = capsys.readouterr().err
+    assert code == 1 and "wrong arm key (bad_key)" in err and "no valve opened" in err
+    assert not _opened(rec.applied())

@@ -14,6 +14,9 @@ static uint8_t failsafe;
 static uint8_t wdt_reset;
 static uint8_t buzzer_on;
 static uint8_t last_seq, have_seq;
+static uint8_t session;
+static uint8_t wrong_keys;
+static uint16_t lockout_ms;
 static uint8_t tx_seq;
 static uint8_t last_result;
 static uint16_t duty[FALCO_FW_N_VALVES];
@@ -49,6 +52,16 @@ static void shut_all(void)
         set_duty(v, 0);
 }
 
+/* A VALVE frame names the session it was sent in; one from before the last ARM, failsafe
+ * or DISARM cannot drive a valve. +1 at a failsafe or DISARM: within one arming no
+ * session number comes back before 256 changes. At ARM the low bits of the uptime are
+ * added too, so that the numbers of one boot (and of an earlier arming) are not those
+ * of the next: the operator's ARM comes at an unpredictable millisecond. */
+static void new_session(uint8_t mix)
+{
+    session = (uint8_t)(session + 1u + (mix & 0x7Fu));
+}
+
 static void set_buzzer(uint8_t on)
 {
     if (buzzer_on != on) {
@@ -61,7 +74,7 @@ uint8_t falco_fw_flags(void)
 {
     return (uint8_t)((state == ST_ARMED ? FALCO_FLAG_ARMED : 0u) | (state == ST_ARMING ? FALCO_FLAG_ARMING : 0u)
                      | (failsafe ? FALCO_FLAG_FAILSAFE : 0u) | (wdt_reset ? FALCO_FLAG_WDT_RESET : 0u)
-                     | (buzzer_on ? FALCO_FLAG_BUZZER : 0u));
+                     | (buzzer_on ? FALCO_FLAG_BUZZER : 0u) | (lockout_ms ? FALCO_FLAG_LOCKED_OUT : 0u));
 }
 
 /* A whole frame or nothing: the host's decoder must never see half a frame. */
@@ -96,6 +109,7 @@ static void send_status(uint8_t result, uint8_t seq)
     p[1] = result;
     p[2] = seq;
     put_duties(p + 3);
+    p[11] = session;
     send(FALCO_T_STATUS, p, sizeof p);
 }
 
@@ -121,6 +135,7 @@ static void send_telemetry(void)
 static uint8_t valve_command(const falco_frame_t *f)
 {
     uint16_t d[FALCO_FW_N_VALVES];
+    uint16_t any = 0;
     uint8_t v;
     if (f->len != FALCO_LEN_VALVE)
         return FALCO_R_BAD_LENGTH;
@@ -128,11 +143,19 @@ static uint8_t valve_command(const falco_frame_t *f)
         d[v] = falco_get16(f->payload + 2u * v);
         if (d[v] > FALCO_FW_DUTY_MAX)
             return FALCO_R_BAD_VALUE;     /* the whole frame is refused */
+        any |= d[v];
     }
-    /* Duplicates never count; an old frame only while a command stream is live, so a
-     * restarted host (seq from 0) is heard once the failsafe has shut the valves. */
-    if (have_seq && (f->seq == last_seq
-                     || (state == ST_ARMED && !failsafe && (uint8_t)(f->seq - last_seq) >= 128u)))
+    /* A frame of an earlier session was sent before the last ARM, failsafe or DISARM:
+     * replayed, it must not bring its duty back. Within the session, duplicates never
+     * count; an old frame only while a command stream is live, so a restarted host (seq
+     * from 0) is heard once the failsafe has shut the valves.
+     * A shut is exempt from both: replayed or not it can only close valves, and one
+     * forged frame far ahead in sequence must not make the host's own shuts look old.
+     * Accepting it moves the window to its seq, so the host's commands after it are heard. */
+    if (any && f->payload[8] != session)
+        return FALCO_R_STALE_SESSION;
+    if (any && have_seq && (f->seq == last_seq
+                            || (state == ST_ARMED && !failsafe && (uint8_t)(f->seq - last_seq) >= 128u)))
         return FALCO_R_STALE_SEQ;
     last_seq = f->seq;
     have_seq = 1;
@@ -145,6 +168,40 @@ static uint8_t valve_command(const falco_frame_t *f)
     return FALCO_R_OK;
 }
 
+/* The key is not even compared during a lockout, and a try then does not extend it: the
+ * lockout ends at a time the operator can know, whatever an attacker keeps sending. */
+static uint8_t arm_command(const falco_frame_t *f)
+{
+    if (f->len != FALCO_LEN_ARM)
+        return FALCO_R_BAD_LENGTH;
+    if (lockout_ms)
+        return FALCO_R_LOCKED_OUT;
+    if (falco_get32(f->payload) != (uint32_t)FALCO_FW_ARM_KEY) {
+        if (++wrong_keys >= FALCO_FW_ARM_MAX_WRONG_KEYS) {
+            wrong_keys = 0;
+            lockout_ms = FALCO_FW_ARM_LOCKOUT_MS;
+            if (state != ST_ARMING) {        /* the arming warning keeps its own pattern */
+                beep_ms = 0;
+                set_buzzer(1);
+            }
+        }
+        return FALCO_R_BAD_KEY;
+    }
+    wrong_keys = 0;
+    if (state == ST_DISARMED) {
+        state = ST_ARMING;
+        new_session((uint8_t)uptime_ms);
+        arm_remaining = FALCO_FW_ARM_WARNING_MS;
+        beep_ms = 0;
+        set_buzzer(1);
+        if (!arm_remaining) {
+            state = ST_ARMED;
+            set_buzzer(0);
+        }
+    }
+    return FALCO_R_OK;
+}
+
 static void handle(const falco_frame_t *f)
 {
     uint8_t r;
@@ -153,23 +210,7 @@ static void handle(const falco_frame_t *f)
         r = valve_command(f);
         break;
     case FALCO_T_ARM:
-        if (f->len != FALCO_LEN_ARM)
-            r = FALCO_R_BAD_LENGTH;
-        else if (falco_get32(f->payload) != (uint32_t)FALCO_FW_ARM_KEY)
-            r = FALCO_R_BAD_KEY;
-        else {
-            if (state == ST_DISARMED) {
-                state = ST_ARMING;
-                arm_remaining = FALCO_FW_ARM_WARNING_MS;
-                beep_ms = 0;
-                set_buzzer(1);
-                if (!arm_remaining) {
-                    state = ST_ARMED;
-                    set_buzzer(0);
-                }
-            }
-            r = FALCO_R_OK;
-        }
+        r = arm_command(f);
         break;
     case FALCO_T_DISARM:
         if (f->len != FALCO_LEN_DISARM)
@@ -177,6 +218,7 @@ static void handle(const falco_frame_t *f)
         else {
             state = ST_DISARMED;
             arm_remaining = 0;
+            new_session(0);
             shut_all();
             set_buzzer(0);
             r = FALCO_R_OK;
@@ -209,6 +251,9 @@ void falco_fw_init(void)
     wdt_reset = 0;
     last_seq = 0;
     have_seq = 0;
+    session = 0;
+    wrong_keys = 0;
+    lockout_ms = 0;
     tx_seq = 0;
     last_result = FALCO_R_OK;
     ms_since_cmd = FALCO_FW_FAILSAFE_MS;
@@ -251,16 +296,23 @@ void falco_fw_tick_1ms(void)
      * the valves shut 99..100 ms after its last byte. */
     if (ms_since_cmd >= FALCO_FW_FAILSAFE_MS && !failsafe) {
         failsafe = 1;
+        new_session(0);
         shut_all();
     }
-    if (state == ST_ARMING) {
-        if (--arm_remaining == 0) {
-            state = ST_ARMED;
-            set_buzzer(0);
-        } else if (++beep_ms >= FALCO_FW_BEEP_MS) {   /* no divide: the G2553 has none */
+    if (lockout_ms)
+        lockout_ms--;
+    if (state == ST_ARMING && --arm_remaining == 0) {
+        state = ST_ARMED;
+        beep_ms = 0;
+        set_buzzer(lockout_ms != 0);
+    } else if (state == ST_ARMING || lockout_ms) {
+        /* The warning's pattern wins over the lockout's. No divide: the G2553 has none. */
+        if (++beep_ms >= (state == ST_ARMING ? FALCO_FW_BEEP_MS : FALCO_FW_LOCKOUT_BEEP_MS)) {
             beep_ms = 0;
             set_buzzer((uint8_t)!buzzer_on);
         }
+    } else {
+        set_buzzer(0);
     }
     if (++telem_timer >= FALCO_FW_TELEMETRY_MS) {
         telem_timer = 0;
@@ -306,6 +358,9 @@ uint32_t falco_fw_stat(uint8_t which)
     case FALCO_STAT_ARM_REMAINING_MS: return arm_remaining;
     case FALCO_STAT_LAST_RESULT: return last_result;
     case FALCO_STAT_TX_PENDING: return (uint8_t)(tx_head - tx_tail);
+    case FALCO_STAT_SESSION: return session;
+    case FALCO_STAT_LOCKOUT_MS: return lockout_ms;
+    case FALCO_STAT_WRONG_KEYS: return wrong_keys;
     default: return 0;
     }
 }

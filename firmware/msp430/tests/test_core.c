@@ -63,11 +63,25 @@ static size_t frame(uint8_t *out, uint8_t type, const uint8_t *payload, uint8_t 
     return falco_frame_encode(out, host_seq++, type, payload, len);
 }
 
+static void valve_payload(uint8_t *p, uint16_t a, uint16_t b, uint16_t c, uint16_t d, uint8_t session)
+{
+    falco_put16(p, a); falco_put16(p + 2, b); falco_put16(p + 4, c); falco_put16(p + 6, d);
+    p[8] = session;
+}
+
+static void send_valve_in(uint8_t session, uint16_t a, uint16_t b, uint16_t c, uint16_t d)
+{
+    uint8_t p[FALCO_LEN_VALVE], f[FALCO_MAX_FRAME];
+    valve_payload(p, a, b, c, d, session);
+    feed(f, frame(f, FALCO_T_VALVE, p, FALCO_LEN_VALVE));
+}
+
+static struct rx_s { int status, telemetry, pong; uint8_t result, flags, ack, session; uint8_t tel[32], pongp[10]; } rx;
+
+/* As the host does: in the session of the latest STATUS. */
 static void send_valve(uint16_t a, uint16_t b, uint16_t c, uint16_t d)
 {
-    uint8_t p[8], f[FALCO_MAX_FRAME];
-    falco_put16(p, a); falco_put16(p + 2, b); falco_put16(p + 4, c); falco_put16(p + 6, d);
-    feed(f, frame(f, FALCO_T_VALVE, p, 8));
+    send_valve_in(rx.session, a, b, c, d);
 }
 
 static void send_key(uint8_t type, uint32_t key)
@@ -84,7 +98,6 @@ static void send_empty(uint8_t type)
 }
 
 /* Decode whatever the core has queued; remember the last STATUS and TELEMETRY. */
-static struct { int status, telemetry, pong; uint8_t result, flags, ack; uint8_t tel[32], pongp[10]; } rx;
 static falco_parser_t host_parser;
 
 static void drain(void)
@@ -97,6 +110,7 @@ static void drain(void)
             if (falco_parser_push(&host_parser, buf[i], &f)) {
                 if (f.type == FALCO_T_STATUS && f.len == FALCO_LEN_STATUS) {
                     rx.status++; rx.flags = f.payload[0]; rx.result = f.payload[1]; rx.ack = f.payload[2];
+                    rx.session = f.payload[11];
                 } else if (f.type == FALCO_T_TELEMETRY && f.len == FALCO_LEN_TELEMETRY) {
                     rx.telemetry++; memcpy(rx.tel, f.payload, 32);
                 } else if (f.type == FALCO_T_PONG && f.len == FALCO_LEN_PONG) {
@@ -133,13 +147,16 @@ static void arm(void)
 static unsigned fields_of(uint8_t type, const uint8_t *p, uint8_t len, unsigned long *out)
 {
     /* Field widths in wire order, as docs/protocol.md's table. */
-    static const char *layouts[] = {"\x01" "2222", "\x02" "4", "\x03" "", "\x04" "4",
-                                    "\x81" "1112222", "\x82" "11222222222224222", "\x84" "4222"};
+    static const char *layouts[] = {"\x01" "22221", "\x02" "4", "\x03" "", "\x04" "4",
+                                    "\x81" "11122221", "\x82" "11222222222224222", "\x84" "4222"};
+    static const uint8_t lens[] = {FALCO_LEN_VALVE, FALCO_LEN_ARM, FALCO_LEN_DISARM, FALCO_LEN_PING,
+                                   FALCO_LEN_STATUS, FALCO_LEN_TELEMETRY, FALCO_LEN_PONG};
     unsigned i, n = 0, off = 0;
     for (i = 0; i < sizeof layouts / sizeof *layouts; i++) {
         const char *w;
         if ((uint8_t)layouts[i][0] != type)
             continue;
+        CHECK(len == lens[i], "type %02x: %u payload bytes in the vector, the core's length is %u", type, len, lens[i]);
         for (w = layouts[i] + 1; *w && off < len; w++) {
             unsigned width = (unsigned)(*w - '0');
             out[n++] = width == 1 ? p[off] : width == 2 ? falco_get16(p + off) : falco_get32(p + off);
@@ -240,8 +257,8 @@ static void test_vectors(const char *path)
  * frame, fails the CRC. */
 static void test_crc_detection(void)
 {
-    uint8_t f[FALCO_MAX_FRAME], p[8] = {100, 0, 54, 1, 252, 3, 255, 3};
-    uint8_t n = falco_frame_encode(f, 7, FALCO_T_VALVE, p, 8);
+    uint8_t f[FALCO_MAX_FRAME], p[FALCO_LEN_VALVE] = {100, 0, 54, 1, 252, 3, 255, 3, 42};
+    uint8_t n = falco_frame_encode(f, 7, FALCO_T_VALVE, p, FALCO_LEN_VALVE);
     unsigned pos, val, len, start, pat, misses = 0;
     uint16_t good;
     for (pos = 2; pos < n; pos++)
@@ -350,6 +367,8 @@ static void test_failsafe_tick_by_tick(void)
     tick(500);
     CHECK(all_shut(), "stays shut");
     send_valve(310, 0, 0, 1000);
+    CHECK(all_shut() && rx.result == FALCO_R_STALE_SESSION, "the first command after it is of the old session");
+    send_valve(310, 0, 0, 1000);
     CHECK(falco_fw_duty(0) == 310 && falco_fw_duty(3) == 1023 && !(falco_fw_flags() & FALCO_FLAG_FAILSAFE),
           "next valid command reopens (soft channel full above %u)", FALCO_FW_SOFT_FULL);
     /* Commands at 50 Hz keep it open indefinitely. */
@@ -362,14 +381,14 @@ static void test_failsafe_tick_by_tick(void)
 
 static void test_bad_frames_never_change_a_duty(void)
 {
-    uint8_t p[8], f[FALCO_MAX_FRAME], g[FALCO_MAX_FRAME * 2];
+    uint8_t p[FALCO_LEN_VALVE], f[FALCO_MAX_FRAME], g[FALCO_MAX_FRAME * 2];
     size_t n, i, bit;
     reset();
     arm();
     send_valve(400, 500, 600, 700);
     /* bit flips of a command that would change every duty */
-    falco_put16(p, 1); falco_put16(p + 2, 2); falco_put16(p + 4, 3); falco_put16(p + 6, 4);
-    n = frame(f, FALCO_T_VALVE, p, 8);
+    valve_payload(p, 1, 2, 3, 4, rx.session);
+    n = frame(f, FALCO_T_VALVE, p, FALCO_LEN_VALVE);
     for (bit = 16; bit < 8 * n; bit++) {
         memcpy(g, f, n);
         g[bit / 8] ^= (uint8_t)(1u << (bit % 8));
@@ -385,16 +404,19 @@ static void test_bad_frames_never_change_a_duty(void)
     }
     /* out of range: whole frame refused */
     falco_put16(p + 6, 1024);
-    feed(f, frame(f, FALCO_T_VALVE, p, 8));
+    feed(f, frame(f, FALCO_T_VALVE, p, FALCO_LEN_VALVE));
     drain();
     CHECK(falco_fw_duty(0) == 400 && rx.result == FALCO_R_BAD_VALUE, "duty 1024 refused");
     /* wrong length for the type */
     feed(f, frame(f, FALCO_T_VALVE, p, 6));
     drain();
     CHECK(falco_fw_duty(0) == 400 && rx.result == FALCO_R_BAD_LENGTH, "short valve payload refused");
+    feed(f, frame(f, FALCO_T_VALVE, p, 8));     /* the 1.0 layout, without a session byte */
+    drain();
+    CHECK(falco_fw_duty(0) == 400 && rx.result == FALCO_R_BAD_LENGTH, "8-byte valve payload refused");
     /* duplicate and old: replaying an earlier command never brings its duty back */
-    falco_put16(p, 111); falco_put16(p + 2, 111); falco_put16(p + 4, 111); falco_put16(p + 6, 111);
-    n = frame(f, FALCO_T_VALVE, p, 8);
+    valve_payload(p, 111, 111, 111, 111, rx.session);
+    n = frame(f, FALCO_T_VALVE, p, FALCO_LEN_VALVE);
     feed(f, n);
     CHECK(falco_fw_duty(0) == 111, "fresh command applies");
     send_valve(222, 222, 222, 222);
@@ -441,8 +463,265 @@ static void test_telemetry_ping_and_tx_queue(void)
           "full queue drops frames");
     rx.status = 0;
     drain();
-    CHECK(rx.status == (int)(FALCO_FW_TX_QUEUE / 18u) && host_parser.crc_errors == 0 && host_parser.resyncs == 0,
+    CHECK(rx.status == (int)(FALCO_FW_TX_QUEUE / (FALCO_OVERHEAD + FALCO_LEN_STATUS)) && host_parser.crc_errors == 0
+          && host_parser.resyncs == 0,
           "what was queued decodes cleanly (%d frames)", rx.status);
+}
+
+/* Issue 14, finding 2: one injected VALVE frame far ahead in sequence must not lock the
+ * host's shuts out until the failsafe. */
+static void test_a_forged_seq_cannot_lock_out_the_hosts_shut(void)
+{
+    uint8_t forged_seq;
+    reset();
+    arm();
+    send_valve(300, 300, 300, 300);
+    forged_seq = (uint8_t)(host_seq + 126u);       /* 127 ahead of the last accepted */
+    {
+        uint8_t keep = host_seq;
+        host_seq = forged_seq;
+        send_valve(1023, 1023, 1023, 1023);
+        host_seq = keep;
+    }
+    CHECK(falco_fw_duty(0) == 1023 && falco_fw_duty(3) == 1023, "the forged frame applied");
+    send_valve(200, 200, 200, 200);
+    drain();
+    CHECK(rx.result == FALCO_R_STALE_SEQ && falco_fw_duty(0) == 1023, "a non-zero command behind it is old");
+    tick(1);
+    send_valve(0, 0, 0, 0);
+    drain();
+    CHECK(rx.result == FALCO_R_OK && all_shut() && !(falco_fw_flags() & FALCO_FLAG_FAILSAFE),
+          "the host's shut applies at once, not by the failsafe (result %u)", rx.result);
+    CHECK(falco_fw_stat(FALCO_STAT_MS_SINCE_COMMAND) == 0, "the shut fed the failsafe timer");
+    send_valve(400, 400, 400, 400);
+    drain();
+    CHECK(rx.result == FALCO_R_OK && falco_fw_duty(0) == 400, "the host's stream is heard again after its shut");
+    /* A shut with a duplicate sequence number still shuts. */
+    host_seq--;
+    send_valve(0, 0, 0, 0);
+    CHECK(all_shut(), "a duplicate shut shuts");
+}
+
+/* DISARM is not sequence-checked: whatever its SEQ (duplicate, far behind), it disarms. */
+static void test_disarm_whatever_its_seq(void)
+{
+    unsigned k;
+    static const uint8_t offsets[] = {0u, 1u, 127u, 128u, 200u, 255u};
+    for (k = 0; k < sizeof offsets; k++) {
+        uint8_t keep;
+        reset();
+        arm();
+        send_valve(700, 700, 700, 700);
+        keep = host_seq;
+        host_seq = (uint8_t)(keep - 1u + offsets[k]);   /* offset 0: the valve frame's own seq */
+        send_empty(FALCO_T_DISARM);
+        drain();
+        CHECK(!falco_fw_armed() && all_shut() && rx.result == FALCO_R_OK, "DISARM at seq offset %u", offsets[k]);
+    }
+}
+
+static uint8_t core_session(void)
+{
+    return (uint8_t)falco_fw_stat(FALCO_STAT_SESSION);
+}
+
+/* The session changes at an accepted ARM, at a failsafe and at DISARM, never otherwise,
+ * and every STATUS reports it. */
+static void test_session_changes(void)
+{
+    uint8_t s0, s1, s2, s3;
+    unsigned t;
+    reset();
+    s0 = core_session();
+    send_key(FALCO_T_PING, 5u);
+    send_valve(0, 0, 0, 0);
+    CHECK(core_session() == s0 && rx.session == s0, "a ping or a shut keeps the session");
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ 2u);
+    CHECK(core_session() == s0, "a refused ARM keeps the session");
+    tick(37);                                    /* a new boot's ARM comes at another millisecond */
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    s1 = core_session();
+    CHECK(s1 != s0 && rx.session == s1, "ARM: new session %u (was %u), reported %u", s1, s0, rx.session);
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    CHECK(core_session() == s1, "a second ARM while arming keeps the session");
+    for (t = 0; t < FALCO_FW_ARM_WARNING_MS; t += 20) {
+        send_valve(0, 0, 0, 0);
+        tick(20);
+    }
+    CHECK(falco_fw_armed() && core_session() == s1, "arming to armed keeps the session");
+    send_valve(300, 300, 300, 300);
+    CHECK(falco_fw_duty(0) == 300, "a command in the session applies");
+    tick(FALCO_FW_FAILSAFE_MS);
+    s2 = core_session();
+    CHECK(all_shut() && s2 != s1, "failsafe: new session %u", s2);
+    send_valve(310, 310, 310, 310);             /* the host still has the session of before */
+    CHECK(rx.result == FALCO_R_STALE_SESSION && rx.session == s2 && all_shut(), "refused, and told the session");
+    send_valve(320, 320, 320, 320);
+    CHECK(rx.result == FALCO_R_OK && falco_fw_duty(0) == 320, "the next command applies");
+    send_empty(FALCO_T_DISARM);
+    s3 = core_session();
+    CHECK(s3 != s2 && rx.session == s3, "DISARM: new session");
+}
+
+/* Issue 14, finding 2: a VALVE frame recorded before a failsafe, replayed after it, was
+ * accepted (any SEQ but the last is accepted in failsafe) and re-opened a valve. */
+static void test_replay_after_a_failsafe_never_reopens(void)
+{
+    uint8_t rec[20][FALCO_MAX_FRAME], recn[20], p[FALCO_LEN_VALVE];
+    unsigned k, old_session;
+    reset();
+    arm();
+    for (k = 0; k < 20; k++) {
+        valve_payload(p, (uint16_t)(500u + k), 0, 0, (uint16_t)(600u + k), rx.session);
+        recn[k] = (uint8_t)frame(rec[k], FALCO_T_VALVE, p, FALCO_LEN_VALVE);
+        feed(rec[k], recn[k]);
+        tick(20);
+    }
+    CHECK(falco_fw_duty(0) == 519, "the stream applied");
+    old_session = rx.session;
+    tick(FALCO_FW_FAILSAFE_MS);
+    CHECK(all_shut() && (falco_fw_flags() & FALCO_FLAG_FAILSAFE), "failsafe");
+    for (k = 0; k < 20; k++) {
+        feed(rec[(k + 10u) % 20u], recn[(k + 10u) % 20u]);
+        drain();
+        CHECK(all_shut() && rx.result == FALCO_R_STALE_SESSION, "replayed frame %u refused (%u)", k, rx.result);
+        tick(30);
+    }
+    CHECK(falco_fw_flags() & FALCO_FLAG_FAILSAFE, "refused replays do not feed the failsafe timer");
+    send_valve_in((uint8_t)old_session, 0, 0, 0, 0);
+    drain();
+    CHECK(rx.result == FALCO_R_OK && all_shut(), "a shut of any session is accepted");
+    send_valve(440, 0, 0, 0);                   /* the live host, told the session by the STATUS */
+    CHECK(falco_fw_duty(0) == 440, "the live host is heard");
+}
+
+/* Every session but the core's: a non-zero command opens nothing, armed or not. */
+static void test_only_the_current_session_opens(void)
+{
+    unsigned s;
+    reset();
+    arm();
+    for (s = 0; s < 256; s++) {
+        if (s == core_session())
+            continue;
+        send_valve_in((uint8_t)s, 900, 900, 900, 900);
+        if (!all_shut() || rx.result != FALCO_R_STALE_SESSION) {
+            CHECK(0, "session %u opened a valve or was not refused (%u)", s, rx.result);
+            break;
+        }
+    }
+    send_valve_in(core_session(), 900, 900, 900, 900);
+    CHECK(falco_fw_duty(1) == 900, "the core's session opens");
+    send_valve_in((uint8_t)(core_session() + 1u), 0, 0, 0, 0);
+    CHECK(all_shut(), "a shut in another session shuts");
+}
+
+static int locked_out(void)
+{
+    return (falco_fw_flags() & FALCO_FLAG_LOCKED_OUT) != 0;
+}
+
+/* Issue 14, finding 3: a 32-bit key with no lockout can be brute-forced over the UART. */
+static void test_wrong_keys_lock_arming_out(void)
+{
+    unsigned k, t, toggles = 0, last;
+    uint8_t s;
+    reset();
+    for (k = 1; k < FALCO_FW_ARM_MAX_WRONG_KEYS; k++) {
+        send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ k);
+        CHECK(rx.result == FALCO_R_BAD_KEY && !locked_out() && !falco_fw_host_buzzer(), "wrong key %u", k);
+    }
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ 0x80000000u);
+    CHECK(rx.result == FALCO_R_BAD_KEY && locked_out() && (rx.flags & FALCO_FLAG_LOCKED_OUT),
+          "the %uth wrong key in a row locks out, and its STATUS says so", FALCO_FW_ARM_MAX_WRONG_KEYS);
+    CHECK(falco_fw_host_buzzer() && (falco_fw_flags() & FALCO_FLAG_BUZZER), "the buzzer sounds at once");
+    s = core_session();
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    CHECK(rx.result == FALCO_R_LOCKED_OUT && !(falco_fw_flags() & (FALCO_FLAG_ARMING | FALCO_FLAG_ARMED))
+          && core_session() == s, "the right key is refused during the lockout");
+    send_empty(FALCO_T_DISARM);
+    CHECK(rx.result == FALCO_R_OK && locked_out(), "DISARM works, and does not end the lockout");
+    last = falco_fw_host_buzzer();
+    for (t = 1; t < FALCO_FW_ARM_LOCKOUT_MS; t++) {
+        falco_fw_tick_1ms();
+        if (falco_fw_host_buzzer() != last)
+            toggles++;
+        last = falco_fw_host_buzzer();
+        if (t == FALCO_FW_ARM_LOCKOUT_MS / 2) {
+            send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+            CHECK(rx.result == FALCO_R_LOCKED_OUT && !falco_fw_armed(), "right key refused half-way");
+            send_key(FALCO_T_ARM, 0u);
+            CHECK(rx.result == FALCO_R_LOCKED_OUT, "a key during the lockout is not even compared");
+        }
+        if (!locked_out()) {
+            CHECK(0, "lockout over after %u ms, before %u", t, FALCO_FW_ARM_LOCKOUT_MS);
+            break;
+        }
+        drain();
+    }
+    CHECK(toggles >= FALCO_FW_ARM_LOCKOUT_MS / FALCO_FW_LOCKOUT_BEEP_MS - 2, "buzzer pattern: %u toggles", toggles);
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    CHECK(rx.result == FALCO_R_LOCKED_OUT, "still refused at the lockout's last millisecond");
+    tick(1);
+    CHECK(!locked_out() && !falco_fw_host_buzzer(), "lockout over after exactly %u ms, buzzer off",
+          FALCO_FW_ARM_LOCKOUT_MS);
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    CHECK(rx.result == FALCO_R_OK && (rx.flags & FALCO_FLAG_ARMING), "the right key arms after the lockout");
+    tick(FALCO_FW_ARM_WARNING_MS);
+    CHECK(falco_fw_armed(), "armed");
+}
+
+/* Only consecutive wrong keys count: a right key (not locked out) starts the count again. */
+static void test_a_right_key_resets_the_wrong_key_count(void)
+{
+    unsigned k;
+    reset();
+    for (k = 1; k < FALCO_FW_ARM_MAX_WRONG_KEYS; k++)
+        send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ k);
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    CHECK(rx.result == FALCO_R_OK && !locked_out(), "a right key before the limit arms");
+    send_empty(FALCO_T_DISARM);
+    for (k = 1; k < FALCO_FW_ARM_MAX_WRONG_KEYS; k++)
+        send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ k);
+    CHECK(!locked_out(), "the count started again after the right key");
+    send_key(FALCO_T_ARM, 0u);
+    CHECK(locked_out(), "locked out at %u in a row", FALCO_FW_ARM_MAX_WRONG_KEYS);
+}
+
+/* Wrong keys while armed lock out further ARMs and sound the buzzer, but the vehicle
+ * stays armed and commanded; DISARM works; arming's own warning is not disturbed. */
+static void test_lockout_while_armed_or_arming(void)
+{
+    unsigned k, t, beeps = 0, last = 0;
+    reset();
+    arm();
+    send_valve(500, 500, 500, 500);
+    for (k = 0; k < FALCO_FW_ARM_MAX_WRONG_KEYS; k++)
+        send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ (k + 1u));
+    CHECK(locked_out() && falco_fw_armed() && falco_fw_duty(0) == 500, "armed and open, now locked out");
+    for (t = 0; t < 200; t += 20) {
+        send_valve(600, 600, 600, 600);
+        tick(20);
+    }
+    CHECK(falco_fw_duty(1) == 600, "commands still apply");
+    send_empty(FALCO_T_DISARM);
+    CHECK(!falco_fw_armed() && all_shut(), "DISARM during a lockout");
+    /* a lockout that begins during the warning: the warning's own beeping continues */
+    reset();
+    send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY);
+    for (k = 0; k < FALCO_FW_ARM_MAX_WRONG_KEYS; k++)
+        send_key(FALCO_T_ARM, FALCO_FW_ARM_KEY ^ (k + 1u));
+    for (t = 1; t < FALCO_FW_ARM_WARNING_MS; t++) {
+        falco_fw_tick_1ms();
+        if (falco_fw_host_buzzer() && !last)
+            beeps++;
+        last = falco_fw_host_buzzer();
+    }
+    CHECK(beeps == FALCO_FW_ARM_WARNING_MS / (2 * FALCO_FW_BEEP_MS), "the warning beeped %u times", beeps);
+    tick(1);
+    CHECK(falco_fw_armed() && locked_out() && falco_fw_host_buzzer(),
+          "armed after the warning; then the lockout's pattern");
+    drain();
 }
 
 static void test_soft_channel_limits(void)
@@ -467,6 +746,14 @@ int main(int argc, char **argv)
     test_bad_frames_never_change_a_duty();
     test_telemetry_ping_and_tx_queue();
     test_soft_channel_limits();
+    test_a_forged_seq_cannot_lock_out_the_hosts_shut();
+    test_disarm_whatever_its_seq();
+    test_session_changes();
+    test_replay_after_a_failsafe_never_reopens();
+    test_only_the_current_session_opens();
+    test_wrong_keys_lock_arming_out();
+    test_a_right_key_resets_the_wrong_key_count();
+    test_lockout_while_armed_or_arming();
     printf("test_core: %d checks, %d failures\n", checks, failures);
     return failures ? 1 : 0;
 }
