@@ -18,8 +18,11 @@ OK = ArmHealth(imu_ok=True, link_up=True)
 
 
 class FakeLink:
+    """The ArmLink protocol (flight/arming.py), recording what the arming sends."""
+
     def __init__(self):
         self.calls = []
+        self.arm_refusal = None
 
     def arm(self, key):
         self.calls.append(("arm", key))
