@@ -134,6 +134,7 @@ class FlightMission:
         self._estimator_ok = False
         self._overrun_total = 0
         self._glue_fault_now = False
+        self._ended = False
 
     # ------------------------------------------------------------------ run
     def run(self, until_s: Optional[float] = None) -> int:
@@ -156,7 +157,8 @@ class FlightMission:
 
     def shutdown(self, reason: str) -> None:
         now = self.clock.now()
-        self.valves.shut()
+        self._ended = True
+        self.valves.review(send_shut=True)
         try:
             self.arming.disarm(now, f"shutdown: {reason}")
         except Exception as exc:
@@ -184,7 +186,8 @@ class FlightMission:
             imu_fresh=s is not None and s.usable,
             stalled=stalled(now - self._deadline, new_overruns, self.cfg.flight.max_consecutive_overruns,
                             self._period),
-            glue_fault=self._glue_fault_now, inhibited=self.valves_inhibited, mode_name=mode.name)
+            glue_fault=self._glue_fault_now, inhibited=self.valves_inhibited, ended=self._ended,
+            mode_name=mode.name)
 
     def _valves_changed(self, old: ValveDecision, new: ValveDecision) -> None:
         if self.log is not None and (old.open or new.open):
@@ -380,16 +383,14 @@ class FlightMission:
             if ev.to_mode is Mode.BOOST:
                 self.tap.liftoff(after.liftoff_s)     # the one liftoff detector: the pad references freeze
             elif ev.to_mode is Mode.SAFE:
-                self.valves.review()
-                self.valves.shut()
+                self.valves.review(send_shut=True)
                 self.arming.disarm(ev.t_s, ev.cause)
                 if ev.from_mode is Mode.PAD:          # nothing is flying: the flight is over
                     self._log_close_at = ev.t_s
                 elif ev.from_mode in ARMED_MODES:    # still flying: keep recording it
                     self._log_close_at = after.liftoff_s + self.cfg.flight.landed_timeout_s
             elif ev.to_mode is Mode.DESCENT:
-                self.valves.review()
-                self.valves.shut()
+                self.valves.review(send_shut=True)
                 self.arming.disarm(ev.t_s, "RCS window over")
             elif ev.to_mode is Mode.LANDED:
                 self._log_close_at = ev.t_s + self.land_linger_s
@@ -408,10 +409,9 @@ class FlightMission:
         self.last_glue_error = repr(exc)
         self._glue_fault_now = True
         try:
-            self.valves.review()
-        except Exception:
-            pass
-        self.valves.shut()
+            self.valves.review(send_shut=True)
+        except Exception:                # the inputs themselves failed: shut without a decision
+            self.valves.shut()
         t = self.clock.now()
         cause = f"flight software fault: {exc!r}"
         try:

@@ -12,14 +12,16 @@ answer, computed by one pure function from everything that bears on it:
               must not re-open valves the failsafe has shut)
     faults    no exception in the flight glue this cycle
     inhibit   the valves are locked out for the whole run (a flight flown without RCS
-              for comparison, a ground replay)
+              for comparison), or the mission has ended
 
 ``decide`` returns open or shut with every reason that holds, so the log says why.
 ``ValveAuthority`` is the valve port the control cycle is given: it re-decides at the
 moment of each command (the IMU read and the lateness are only known then), passes
-the duties only when the decision is open, and otherwise sends the shut. Every shut in
-flight code goes through it (``shut``), and every change of the decision is reported
-once, with its reasons, to the mission's log.
+the duties only when the decision is open, and otherwise sends the shut. It holds the
+only ``link.shut()`` of the flight code: the cycle's own shut of a bad cycle, the
+mission's reviews at a mode change or a fault, and the end of the mission all come
+through it, and every change of the decision is reported once, with its reasons, to
+the mission's log.
 """
 from __future__ import annotations
 
@@ -44,6 +46,7 @@ class ValveInputs:
     stalled: bool = False
     glue_fault: bool = False
     inhibited: bool = False
+    ended: bool = False
     mode_name: str = "SAFE"
 
 
@@ -62,6 +65,8 @@ SHUT_AT_START = ValveDecision(False, ("not yet decided",))
 def decide(x: ValveInputs) -> ValveDecision:
     """Open only when every condition holds; otherwise shut, with each one that failed."""
     reasons = []
+    if x.ended:
+        reasons.append("the mission has ended")
     if x.inhibited:
         reasons.append("valves inhibited for this run")
     if not x.mode_live:
@@ -106,27 +111,36 @@ class ValveAuthority:
         """The decision as it stands (the cycle runs its controllers only while open)."""
         return self.decision.open
 
-    def review(self) -> ValveDecision:
-        """Decide again now; a decision that turns to shut sends the shut at once."""
+    def review(self, send_shut: bool = False) -> ValveDecision:
+        """Decide again now. A decision that turns to shut sends the shut at once; with
+        ``send_shut`` a shut decision sends it even if it stood already (a mode change, a
+        fault: the MSP430 hears it this instant, not at the next cycle's command)."""
         new = decide(self._inputs())
         old = self.decision
         if new != old:
             self.decision = new
-            if old.open and not new.open:
-                self._send_shut()
             if self._on_change is not None:
-                self._on_change(old, new)
+                try:
+                    self._on_change(old, new)
+                except Exception as exc:          # its report failing must not cost the shut
+                    self.errors += 1
+                    self.last_error = repr(exc)
+        if not new.open and (old.open or send_shut):
+            self._send_shut()
         return new
 
     def command(self, duty_counts: np.ndarray) -> None:
+        was_open = self.decision.open
         if self.review().open:
             self.link.command(duty_counts)
         else:
             self.gated += 1
-            self._send_shut()
+            if not was_open:            # (a decision that just turned has sent its shut)
+                self._send_shut()
 
     def shut(self) -> None:
-        """All valves shut now, whatever the decision (a bad cycle, a mode change, the end)."""
+        """All valves shut now, whatever the decision: the cycle's answer to a bad cycle
+        (the ValvePort side), and the executive's last line after an exception."""
         self._send_shut()
 
     def _send_shut(self) -> None:
