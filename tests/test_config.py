@@ -127,3 +127,13 @@ def test_a_bad_arm_key_is_reported_without_its_value():
         msg = str(exc.value)
         assert "link.arm_key" in msg and "<redacted>" in msg
         assert "5EC2E7A1" not in msg.upper() and str(0x15EC2E7A1) not in msg and "-1" not in msg.split("expected")[0]
+
+
+def test_a_retired_key_says_where_its_job_went():
+    text = config.default_path().read_text()
+    bad = text.replace("imu:\n", "imu:\n  liftoff_accel_g: 2.0\n", 1)
+    assert bad != text
+    with pytest.raises(config.ConfigError) as e:
+        config.load_text(bad)
+    msg = str(e.value)
+    assert "imu.liftoff_accel_g" in msg and "flight.liftoff_accel_mps2" in msg and "BOOST" in msg

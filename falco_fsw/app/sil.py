@@ -290,10 +290,11 @@ def build_sil(cfg, *, seed: int = 1, log_dir: Optional[str] = None, log_name: Op
     elif valves == "emulator":
         # The C core on a pty, ticking every simulated millisecond and stepping the world in
         # its tick, so a duty reaches the valves at the millisecond the core applied it.
-        em = emulated_link(cfg.link, clock, driven=hold)
+        core: list[Msp430Emulator] = []
+        probe = Msp430Probe(world.apply_duties, lambda: core[0].t_s, lambda: bool(core[0].flags & F_FAILSAFE))
+        em = emulated_link(cfg.link, clock, sink=probe, driven=hold)
         emulator = em.emulator
-        probe = Msp430Probe(world.apply_duties, lambda: emulator.t_s, lambda: bool(emulator.flags & F_FAILSAFE))
-        emulator.sink = probe
+        core.append(emulator)
         clock.add(SupplyAdc(world, emulator, cfg.link))
         link = em.link
         path = "ValveLink on a pty to the MSP430 emulator (firmware C core)"

@@ -233,3 +233,38 @@ def test_kill_9_loses_at_most_the_unsynced_tail(tmp_path):
     np.testing.assert_array_equal(d.column("cycle", "i"), np.arange(n))   # intact, in order, no gap
     assert [e["kind"] for e in d.events] == ["transition"]
     assert [x for x in d.recovery.dropped if x[2] != "torn tail"] == []
+
+
+def test_the_cycle_row_is_laid_out_by_its_table_and_an_older_log_reads_with_todays_names(tmp_path):
+    """One table of (name, unit, getter) makes both the header's columns and each row; the
+    column that format 1 called alloc_flags (it always held the cycle's CYC_* bits) reads
+    as cycle_flags from a log written then."""
+    import numpy as np
+    from falco_fsw.flight.cycle import CYC_SATURATED, CycleRecord
+    from falco_fsw.messages import ImuSample
+    n = 4
+    fields = flightlog.cycle_fields(n)
+    units = flightlog.cycle_units(n)
+    assert "cycle_flags" in fields and "alloc_flags" not in fields and set(units) == set(fields)
+    assert units["thrust3_n"] == "N" and units["valves_open"].startswith("0/1")
+    rec = CycleRecord(1.5, np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0]), np.zeros(3),
+                      np.array([0.01, 0.02, 0.03]), np.array([0.1, 0.2, 0.3, 0.4]),
+                      np.array([10, 20, 30, 40], dtype=np.int32), True, 0, CYC_SATURATED)
+    sample = ImuSample(1.49, np.array([4.0, 5.0, 6.0]), np.array([9.8, 0.0, 0.1]), None, 0)
+    view = flightlog.CycleView(rec=rec, sample=sample, cycle=7, mode=4, estimator_ok=True, applied=(1, 2, 3, 4),
+                               link_up=True, valves_open=True, tilt_rad=0.25, overruns=2)
+    row = dict(zip(fields, flightlog.cycle_row(view, n)))
+    assert len(row) == len(fields)
+    assert (row["t_s"], row["cycle"], row["mode"], row["imu_t_s"]) == (1.5, 7, 4, 1.49)
+    assert (row["gyro_y_rps"], row["est_yaw_rad"], row["est_pitch_rate_rps"]) == (5.0, 0.3, 2.0)
+    assert row["imu_roll_rad"] != row["imu_roll_rad"]                   # no angles from this chip: NaN
+    assert (row["thrust4_n"], row["duty_cmd2_counts"], row["duty_applied3_counts"]) == (0.4, 20, 3)
+    assert (row["cycle_flags"], row["valves_open"], row["tilt_rad"], row["overruns"]) == (CYC_SATURATED, 1.0, 0.25, 2)
+    # a format-1 log: the same columns, the flags under their old name
+    old = [("alloc_flags" if f == "cycle_flags" else f) for f in fields]
+    w = flightlog.FlightLogWriter(tmp_path / "old.flog", {"cycle": old})
+    w.write(0, flightlog.cycle_row(view, n))
+    w.close(reason="test")
+    d = flightlog.read(tmp_path / "old.flog")
+    assert d.fields["cycle"] == fields
+    assert d.column("cycle", "cycle_flags")[0] == CYC_SATURATED
