@@ -1,8 +1,8 @@
 """`falco fly [--config PATH] [--sim]`: the flight service; `falco arm` / `falco disarm`.
 
 Exit codes (cli.py): 0 a clean stop (SIGTERM/SIGINT, or with --sim a flight that
-landed), 1 the devices could not be opened or the simulated flight did not land,
-2 bad configuration.
+landed and was recorded whole), 1 the devices could not be opened, or the simulated
+flight did not land or lost its log, 2 bad configuration.
 """
 from __future__ import annotations
 
@@ -39,6 +39,8 @@ def _report(mission) -> None:
         _say(f"log: {p}")
     _say(f"cycles {mission.executive.cycles}, overruns {mission.executive.overruns}, "
          f"glue faults {mission.glue_faults}")
+    for text in mission.log_failures:
+        print(f"falco fly: {text}", file=sys.stderr)
 
 
 def _fly_sim(cfg, args) -> int:
@@ -66,7 +68,7 @@ def _fly_sim(cfg, args) -> int:
     if stop.stop_requested:
         return EXIT_OK
     landed = mission.machine.state.mode.name == "LANDED"
-    return EXIT_OK if landed and mission.glue_faults == 0 else EXIT_FAILED
+    return EXIT_OK if landed and mission.glue_faults == 0 and not mission.log_failures else EXIT_FAILED
 
 
 def _fly_hardware(cfg, args) -> int:

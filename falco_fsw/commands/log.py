@@ -133,6 +133,14 @@ def info(args) -> int:
     if fig:
         print("  simulated flight (truth): " + ", ".join(
             f"{k} {v:.4g}" for k, v in fig.items() if isinstance(v, float)))
+    end = d.end if isinstance(d.end, dict) else None
+    if end is None:
+        print("  NO CLOSING RECORD: the writer was stopped before the end (power loss, kill -9, a hang); "
+              "every whole record before that is above")
+    elif end.get("log_failure"):
+        st = end.get("stats") if isinstance(end.get("stats"), dict) else {}
+        print(f"  LOG INCOMPLETE: {end['log_failure']}; {st.get('lost_records', '?')} records lost, "
+              f"{st.get('write_errors', '?')} write errors")
     print(f"  recovery: {s['recovery']}")
     return EXIT_OK
 

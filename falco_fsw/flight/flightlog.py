@@ -69,6 +69,9 @@ REC_END = 0x02
 REC_STREAM0 = 0x10
 _MAX_PAYLOAD = 0xFFFF
 _EVENT_RESERVE = 64 * 1024
+# Held on the disk beside an open log (a file of its own, freed at the end) so that a
+# disk that fills during the flight still takes the closing record with the counts.
+CLOSING_RESERVE_BYTES = 16 * 1024
 
 
 class LogError(RuntimeError):
@@ -248,17 +251,37 @@ class FlightLogWriter:
         except OSError as exc:
             raise LogError(f"cannot create flight log {self.path}: {exc.strerror}") from None
         self._f = os.fdopen(fd, "wb", buffering=0)
-        self._f.write(head)
-        os.fsync(fd)
-        _fsync_dir(self.path.parent)
+        self.stats = {"rows": 0, "events": 0, "dropped_queue": 0, "dropped_cap": 0, "bad_rows": 0,
+                      "write_errors": 0, "lost_records": 0, "syncs": 0, "last_sync_monotonic": time.monotonic()}
+        self.failure: Optional[str] = None      # why the log stopped being written, once it did
+        self.failed_at_monotonic: Optional[float] = None
+        self._reserve = self.path.with_name("." + self.path.name + ".reserve")
+        # The header and the closing record's reserve, written and on the disk before the
+        # log is handed out: a log that cannot hold its own header refuses the arming.
+        try:
+            done = self._write_all(head, count=False)
+            if done != len(head):
+                raise LogError(f"{self.path}: the disk took {done} of the header's {len(head)} bytes "
+                               f"({self._last_error or 'short write'})")
+            os.fsync(fd)
+            _write_reserve(self._reserve, CLOSING_RESERVE_BYTES)
+            _fsync_dir(self.path.parent)
+        except (LogError, OSError) as exc:
+            self._f.close()
+            for p in (self.path, self._reserve):
+                try:
+                    p.unlink()
+                except OSError:
+                    pass
+            if isinstance(exc, LogError):
+                raise
+            raise LogError(f"{self.path}: {exc.strerror or exc} writing its header and closing reserve") from None
         self.size = len(head)
         self._q: collections.deque[bytes] = collections.deque()
         self._wake = threading.Event()
         self._sync_req = False
         self._stop = False
         self.closed = False
-        self.stats = {"rows": 0, "events": 0, "dropped_queue": 0, "dropped_cap": 0, "bad_rows": 0,
-                      "write_errors": 0, "lost_records": 0, "syncs": 0, "last_sync_monotonic": time.monotonic()}
         self._thread = threading.Thread(target=self._run, name="flightlog-writer", daemon=True)
         self._thread.start()
 
@@ -368,24 +391,35 @@ class FlightLogWriter:
             os.fsync(self._f.fileno())
             self.stats["syncs"] += 1
             self.stats["last_sync_monotonic"] = time.monotonic()
-        except Exception:
+        except Exception as exc:
             self.stats["write_errors"] += 1
+            self._fail(f"fsync: {exc!r}")
 
-    def _write_all(self, buf: bytes) -> int:
+    def _write_all(self, buf: bytes, count: bool = True) -> int:
         """Bytes of buf that reached the file. write(2) may write part of it (a disk that
         fills up writes what fits, then fails with ENOSPC): the rest is written again."""
         view = memoryview(buf)
         done = 0
+        self._last_error = ""
         while done < len(buf):
             try:
                 n = self._f.write(view[done:])
-            except Exception:           # OSError as a rule; anything else must not kill the thread
+            except Exception as exc:    # OSError as a rule; anything else must not kill the thread
+                self._last_error = (exc.strerror if isinstance(exc, OSError) and exc.strerror else repr(exc))
                 n = 0
             if not n:
-                self.stats["write_errors"] += 1
+                if count:
+                    self.stats["write_errors"] += 1
+                    self._fail(f"the disk refused a write ({self._last_error or 'nothing written'}) after "
+                               f"{self.size + done} bytes")
                 break
             done += n
         return done
+
+    def _fail(self, reason: str) -> None:
+        if self.failure is None:
+            self.failure = reason
+            self.failed_at_monotonic = time.monotonic()
 
     def close(self, **summary) -> dict:
         """Drain the queue, write the closing record with the final counts, fsync. Idempotent."""
@@ -398,11 +432,21 @@ class FlightLogWriter:
         if self._thread.is_alive():     # the disk hangs: do not hang the shutdown with it
             self.stats["write_errors"] += 1
             return self.stats
+        try:
+            self._reserve.unlink()      # its room is the closing record's
+        except OSError:
+            pass
         end = {"stats": {k: v for k, v in self.stats.items() if k != "last_sync_monotonic"}}
+        if self.failure is not None:
+            end["log_failure"] = self.failure
         end.update(summary)
         rec = _record(REC_END, json.dumps(end, default=_json_default).encode()[:_MAX_PAYLOAD])
         if self.size + len(rec) <= self.max_bytes:
-            self.size += self._write_all(rec)
+            n = self._write_all(rec, count=False)
+            self.size += n
+            if n != len(rec):
+                self.stats["write_errors"] += 1
+                self._fail("the closing record did not fit on the disk")
         try:
             os.fsync(self._f.fileno())
         except OSError:
@@ -415,6 +459,22 @@ class FlightLogWriter:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _write_reserve(path: Path, n: int) -> None:
+    """``n`` bytes on the disk under ``path`` (replacing a stale one), fsynced."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o600)
+    try:
+        buf = memoryview(bytes(n))
+        done = 0
+        while done < n:
+            k = os.write(fd, buf[done:])
+            if k <= 0:
+                raise OSError(28, "No space left on device")
+            done += k
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def _fsync_dir(d: Path) -> None:

@@ -117,6 +117,7 @@ class FlightMission:
         self.config_problems = tuple(config_problems(cfg))
         self.log: Optional[FlightLogWriter] = None
         self.logs: list[str] = []
+        self.log_failures: list[str] = []               # logs that stopped being written, and why
         self.glue_faults = 0
         self.last_glue_error = ""
         self.stop_reason: Optional[str] = None
@@ -135,6 +136,7 @@ class FlightMission:
         self._overrun_total = 0
         self._glue_fault_now = False
         self._ended = False
+        self._log_failure_said: Optional[str] = None
 
     # ------------------------------------------------------------------ run
     def run(self, until_s: Optional[float] = None) -> int:
@@ -268,6 +270,8 @@ class FlightMission:
         self.valves.review()                # a mode without live valves: shut now, not next cycle
         if self.log is not None:
             self._log_row(rec, s, state, link_up, tilt, pressure, now)
+            if self.log.failure is not None and self._log_failure_said is None:
+                self._log_failed(t, self.log)
             if self._log_close_at is not None and t >= self._log_close_at:
                 self._close_log(t, "flight over")
                 if not self.stop_when_landed and self.machine.state.mode is not Mode.SAFE:
@@ -328,14 +332,31 @@ class FlightMission:
         else:
             self.log = FlightLogWriter.open_new(self.log_dir, streams, min_free_bytes=lg.min_free_bytes, **kw)
         self._log_close_at = None
+        self._log_failure_said = None
         self.logs.append(str(self.log.path))
         self.say(f"flight log {self.log.path}")
         self._extra_ids = {name: self.log.stream_id(name) for name in self.extra_streams}
+
+    def _log_failed(self, t: float, log: FlightLogWriter) -> None:
+        """The log stopped being written (a full disk, a failing card): said once, at once,
+        to the operator and the service manager, and counted. The flight goes on: losing
+        its record is no reason to cut the RCS short; the closing record (its room kept by
+        the writer) will carry the counts."""
+        reason = log.failure or "unknown"
+        self._log_failure_said = reason
+        text = (f"flight log {log.path}: records are being lost: {reason}; the flight goes on, what the "
+                f"disk refuses is counted in the closing record")
+        self.log_failures.append(text)
+        self.events.append({"t_s": t, "kind": "log-failure", "cause": reason})
+        self.notifier.status(f"{self.machine.state.mode.name}: LOG FAILED ({reason})")
+        self.say(text)
 
     def _close_log(self, now: float, reason: str) -> None:
         if self.log is None:
             return
         try:
+            if self.log.failure is not None and self._log_failure_said is None:
+                self._log_failed(now, self.log)
             self.log.event(now, "log-closed", sync=False, cause=reason)
             self.log.close(reason=reason, cycles=self.executive.cycles, overruns=self.executive.overruns,
                            missed_deadlines=self.executive.missed_deadlines, glue_faults=self.glue_faults,

@@ -638,3 +638,48 @@ def test_a_missing_umbilical_line_stops_a_service_that_needs_it(tmp_path):
         emu.close()
     assert out.returncode == 1
     assert "umbilical" in out.stderr and "gpiochip3" in out.stderr
+
+
+# ---------------------------------------------------------------- the log disk filling up
+
+def _fly_on_a_small_disk(tmp_path, size: str):
+    """`falco fly --sim` with its log on a tmpfs of ``size`` (a mount namespace of its own,
+    so nothing is mounted outside the test), then `falco log info` on what it left."""
+    import shlex
+    cfg = _cfg_file(tmp_path, **{"flight.log.min_free_bytes": 0})
+    d = tmp_path / "disk"
+    d.mkdir()
+    py = shlex.quote(sys.executable)
+    script = (f"mount -t tmpfs -o size={size} tmpfs {d} || exit 97\n"
+              f"{py} -m falco_fsw.cli fly --sim --config {cfg} --log-dir {d}; echo FLY_RC=$?\n"
+              f"for f in {d}/*.flog; do [ -e \"$f\" ] && {py} -m falco_fsw.cli log info \"$f\"; done\n"
+              f"echo FILES: $(ls -A {d})\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+    out = subprocess.run(["unshare", "-rm", "sh", "-c", script], capture_output=True, text=True, env=env,
+                         timeout=300)
+    assert out.returncode == 0 and "FLY_RC=" in out.stdout, out.stderr[-2000:]
+    return out
+
+
+def test_a_log_disk_that_fills_in_flight_is_said_counted_and_closed(tmp_path):
+    """100 KiB: the header and the closing reserve fit, the flight's rows do not. It was
+    exit 0, 'glue faults 0', no closing record and a reader calling it a crash."""
+    out = _fly_on_a_small_disk(tmp_path, "100k")
+    assert "FLY_RC=1" in out.stdout                                 # the flight lost its record: not a success
+    assert "records are being lost" in out.stderr and "No space left on device" in out.stderr
+    assert "-> LANDED" in out.stdout                                 # the flight itself went on
+    info = out.stdout.split("FLY_RC=1", 1)[1]
+    assert "LOG INCOMPLETE" in info and "records lost" in info and "NO CLOSING RECORD" not in info
+    lost = int(info.split("LOG INCOMPLETE", 1)[1].split("records lost")[0].split(";")[-1])
+    assert lost > 1000
+    assert ".reserve" not in out.stdout.split("FILES:", 1)[1]        # the reserve gave its room back
+
+
+def test_a_log_disk_too_small_for_the_header_refuses_the_arming(tmp_path):
+    """4 KiB: the header's short write went unchecked, the flight armed and flew, and the
+    whole log was unreadable."""
+    out = _fly_on_a_small_disk(tmp_path, "4k")
+    assert "FLY_RC=1" in out.stdout
+    assert "arm REFUSED: flight log" in out.stdout and "header" in out.stdout
+    assert "SAFE -> PAD" not in out.stdout                           # never armed, nothing flown
+    assert out.stdout.split("FILES:", 1)[1].strip() == ""            # no torn log, no reserve left
