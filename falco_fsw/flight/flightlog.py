@@ -288,8 +288,14 @@ class FlightLogWriter:
     @classmethod
     def open_new(cls, directory: str | Path, streams: dict[str, list[str]], *, min_free_bytes: int = 0,
                  prefix: str = "flight", **kw) -> "FlightLogWriter":
-        """A new numbered file in ``directory``; refuses when the disk is nearly full."""
+        """A new numbered file in ``directory``; refuses when the disk is nearly full. The
+        closing reserve a killed writer left behind is given back first."""
         d = _log_directory(directory, min_free_bytes)
+        for stale in d.glob(f".{prefix}-*{SUFFIX}.reserve"):
+            try:
+                stale.unlink()
+            except OSError:
+                pass
         pat = re.compile(re.escape(prefix) + r"-(\d+)" + re.escape(SUFFIX) + "$")
         n = 1 + max((int(m.group(1)) for p in d.iterdir() if (m := pat.match(p.name))), default=0)
         for _ in range(100):        # O_EXCL: a concurrent writer takes the next number
