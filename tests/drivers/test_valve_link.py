@@ -480,12 +480,11 @@ def test_bench_link_reports_a_config_the_firmware_disagrees_with(tmp_path, capsy
     assert rc == 1 and "MISMATCH: link.arm_warning_s is 5.0 s but the firmware warns 7000 ms" in out
 
 
-class _OldMsp430:
-    """A port that answers PING with the PONG of firmware 1.0 (no session byte)."""
+class _FeedPort:
+    """A port whose incoming bytes the test chooses."""
 
     def __init__(self):
         self.incoming = bytearray()
-        self.seq = 0
 
     @property
     def in_waiting(self):
@@ -495,6 +494,17 @@ class _OldMsp430:
         out = bytes(self.incoming[:n])
         del self.incoming[:n]
         return out
+
+    def write(self, data):
+        return len(data)
+
+
+class _OldMsp430(_FeedPort):
+    """A port that answers PING with the PONG of firmware 1.0 (no session byte)."""
+
+    def __init__(self):
+        super().__init__()
+        self.seq = 0
 
     def write(self, data):
         for f in P.Decoder().feed(bytes(data)):
@@ -516,30 +526,12 @@ def test_an_msp430_older_than_the_protocol_is_named_a_mismatch():
     assert any("firmware 1.0 is older than 1.1" in p and "reflash" in p for p in problems), problems
     assert config_mismatches({**r, "fw_version_raw": P.FW_VERSION_MIN}, config.load().link) == []
 
+
 def test_bench_link_without_an_msp430_says_so(capsys):
     from falco_fsw.cli import main
     rc = main(["bench", "link", "--port", "loop://", "--count", "2"])   # our own frames echo back
     out = capsys.readouterr().out
     assert rc == 1 and "ping: no answer to 2 pings" in out and "MSP430: no telemetry" in out
-
-
-class _FeedPort:
-    """A port whose incoming bytes the test chooses."""
-
-    def __init__(self):
-        self.incoming = bytearray()
-
-    @property
-    def in_waiting(self):
-        return len(self.incoming)
-
-    def read(self, n):
-        out = bytes(self.incoming[:n])
-        del self.incoming[:n]
-        return out
-
-    def write(self, data):
-        return len(data)
 
 
 @settings(max_examples=200, deadline=None)
