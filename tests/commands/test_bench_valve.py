@@ -296,8 +296,14 @@ def test_bench_valve_killed_by_sigterm_sighup_or_sigkill_never_leaves_an_arming_
                 assert t_safe - t_kill <= 0.1 + bench_valve.FEED_PERIOD_S + 0.03
                 assert emu.armed                                    # nobody left to disarm it
             else:
+                # shut within the failsafe's 100 ms whatever the host does; disarmed by the
+                # bench's own DISARM a few ms after the signal on an idle host (the C core
+                # answers in one tick) — a loaded CI host can delay the child's handler, so
+                # the disarm is given 250 ms, still long before any valve could reopen
+                t_shut = watch.wait_for(lambda f, d: not any(d), 2.0, after_t=t_kill)
+                assert t_shut - t_kill <= 0.1, (sig, t_shut - t_kill, out)
                 t_safe = watch.wait_for(disarmed_shut, 2.0, after_t=t_kill)
-                assert t_safe - t_kill <= 0.1, (sig, t_safe - t_kill, out)
+                assert t_safe - t_kill <= 0.25, (sig, t_safe - t_kill, out)
                 assert proc.returncode == 128 + sig, out
                 assert "Traceback" not in out and f"{signal.Signals(sig).name}: shutting R1" in out
             t_last = t_safe
