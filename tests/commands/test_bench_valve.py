@@ -301,7 +301,7 @@ def test_bench_valve_killed_by_sigterm_sighup_or_sigkill_never_leaves_an_arming_
                 # answers in one tick) — a loaded CI host can delay the child's handler, so
                 # the disarm is given 250 ms, still long before any valve could reopen
                 t_shut = watch.wait_for(lambda f, d: not any(d), 2.0, after_t=t_kill)
-                assert t_shut - t_kill <= 0.1, (sig, t_shut - t_kill, out)
+                assert t_shut - t_kill <= 0.1 + 0.03, (sig, t_shut - t_kill, out)   # + the emulator thread's own lag
                 t_safe = watch.wait_for(disarmed_shut, 2.0, after_t=t_kill)
                 assert t_safe - t_kill <= 0.25, (sig, t_safe - t_kill, out)
                 assert proc.returncode == 128 + sig, out
