@@ -19,7 +19,7 @@ import typing
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Callable, Mapping, Optional
 
 import yaml
 
@@ -54,8 +54,9 @@ class ConfigError(ValueError):
 REDACTED = "<redacted>"
 
 
-def spec(*, ge=None, gt=None, le=None, lt=None, choices=None, length=None,
-         unit: str = "", default=dataclasses.MISSING, doc: str = "", secret: bool = False):
+def spec(*, ge: float | None = None, gt: float | None = None, le: float | None = None,
+         lt: float | None = None, choices: tuple[object, ...] | None = None, length: int | None = None,
+         unit: str = "", default: Any = dataclasses.MISSING, doc: str = "", secret: bool = False) -> Any:
     """A dataclass field with validation metadata. ``secret``: its value is never written
     out (flight log headers, error messages): as_dict(redact=True) gives REDACTED."""
     meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices,
@@ -404,7 +405,7 @@ def load_text(text: str, source: str = "<string>") -> Config:
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown place"
         raise ConfigError("<document>", where, f"valid YAML ({getattr(exc, 'problem', exc)})",
                           source) from None
-    cfg = _build(Config, data, "", source)
+    cfg: Config = _build(Config, data, "", source)
     _check_cross_fields(cfg, source)
     return cfg
 
@@ -449,21 +450,21 @@ def describe(cls: type = Config, prefix: str = "") -> list[tuple[str, str, str, 
     return rows
 
 
-def _is_tuple(tp) -> bool:
+def _is_tuple(tp: Any) -> bool:
     return typing.get_origin(tp) is tuple
 
 
-def _dataclass_of(tp):
-    if dataclasses.is_dataclass(tp):
+def _dataclass_of(tp: Any) -> type | None:
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return tp
     if _is_tuple(tp):
         args = typing.get_args(tp)
-        if args and dataclasses.is_dataclass(args[0]):
+        if args and isinstance(args[0], type) and dataclasses.is_dataclass(args[0]):
             return args[0]
     return None
 
 
-def _type_name(tp) -> str:
+def _type_name(tp: Any) -> str:
     if dataclasses.is_dataclass(tp):
         return "mapping"
     origin = typing.get_origin(tp)
@@ -475,7 +476,7 @@ def _type_name(tp) -> str:
     return {float: "number", int: "integer", str: "string", bool: "boolean"}.get(tp, str(tp))
 
 
-def _build(tp, value, path: str, source: str):
+def _build(tp: Any, value: Any, path: str, source: str) -> Any:
     name = path or "<root>"
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
@@ -483,7 +484,7 @@ def _build(tp, value, path: str, source: str):
         if value is None:
             return None
         return _build(args[0], value, path, source)
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ConfigError(name, value, f"a mapping with keys {[f.name for f in dataclasses.fields(tp)]}",
                               source)
@@ -543,18 +544,20 @@ def _build(tp, value, path: str, source: str):
     raise TypeError(f"unsupported schema type {tp!r} at {name}")
 
 
-def _join(path: str, key) -> str:
+def _join(path: str, key: object) -> str:
     return f"{path}.{key}" if path else str(key)
 
 
-def _check_bounds(meta, v, path: str, source: str) -> None:
+def _check_bounds(meta: Mapping[str, Any], v: Any, path: str, source: str) -> None:
     if v is None:
         return
     length = meta.get("length")
     if length is not None and len(v) != length:
         raise ConfigError(path, _plain(v), f"exactly {length} elements", source)
-    for key, ok, words in (("ge", lambda a, b: a >= b, ">="), ("gt", lambda a, b: a > b, ">"),
-                           ("le", lambda a, b: a <= b, "<="), ("lt", lambda a, b: a < b, "<")):
+    checks: tuple[tuple[str, Callable[[Any, Any], bool], str], ...] = (
+        ("ge", lambda a, b: a >= b, ">="), ("gt", lambda a, b: a > b, ">"),
+        ("le", lambda a, b: a <= b, "<="), ("lt", lambda a, b: a < b, "<"))
+    for key, ok, words in checks:
         bound = meta.get(key)
         if bound is not None and not ok(v, bound):
             unit = f" {meta['unit']}" if meta.get("unit") else ""
@@ -564,7 +567,7 @@ def _check_bounds(meta, v, path: str, source: str) -> None:
         raise ConfigError(path, v, f"one of {', '.join(map(str, choices))}", source)
 
 
-def _plain(v):
+def _plain(v: Any) -> Any:
     return as_dict(v) if isinstance(v, tuple) else v
 
 
