@@ -22,16 +22,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from falco_fsw.gnc._typing import FloatArray
 
 __all__ = ["Alignment", "align", "tilt_from_gravity"]
 
 
 @dataclass(frozen=True)
 class Alignment:
-    gyro_bias_rps: np.ndarray      # body axes, to subtract from every rate
-    q0: np.ndarray                 # (φ, θ, ψ) at rest; φ is the given roll
+    gyro_bias_rps: FloatArray      # body axes, to subtract from every rate
+    q0: FloatArray                 # (φ, θ, ψ) at rest; φ is the given roll
     tilt_rad: float                # angle of the nose from the vertical
     gravity_mps2: float            # |mean specific force|
     gyro_std_rps: float            # largest per-axis standard deviation at rest
@@ -41,9 +47,9 @@ class Alignment:
     reason: str                    # why not, when not still
 
 
-def tilt_from_gravity(f_body, roll_rad: float = 0.0) -> tuple[float, float]:
+def tilt_from_gravity(f_body: ArrayLike, roll_rad: float = 0.0) -> tuple[float, float]:
     """(θ, ψ) from the specific force at rest, for a given roll (module docstring)."""
-    f = np.asarray(f_body, dtype=float)
+    f: FloatArray = np.asarray(f_body, dtype=float)
     n = float(np.linalg.norm(f))
     if not math.isfinite(n) or n <= 0.0:
         raise ValueError(f"specific force must be finite and non-zero, got {f.tolist()}")
@@ -56,13 +62,13 @@ def tilt_from_gravity(f_body, roll_rad: float = 0.0) -> tuple[float, float]:
     return theta, psi
 
 
-def align(gyro_rps, accel_mps2, *, roll_rad: float = 0.0, gravity_mps2: float = 9.80665,
+def align(gyro_rps: ArrayLike, accel_mps2: ArrayLike, *, roll_rad: float = 0.0, gravity_mps2: float = 9.80665,
           max_gyro_std_rps: float = 0.02, max_accel_std_mps2: float = 0.3,
           gravity_tolerance: float = 0.05) -> Alignment:
     """Alignment from N samples at rest: ``gyro_rps`` and ``accel_mps2`` are (N, 3)
     body-axis arrays. ``still`` is False (with the reason) if the rocket moved."""
-    g = np.asarray(gyro_rps, dtype=float)
-    a = np.asarray(accel_mps2, dtype=float)
+    g: FloatArray = np.asarray(gyro_rps, dtype=float)
+    a: FloatArray = np.asarray(accel_mps2, dtype=float)
     if g.ndim != 2 or g.shape[1] != 3 or a.shape != g.shape:
         raise ValueError(f"gyro and accel: two (N, 3) arrays of equal shape expected, "
                          f"got {g.shape} and {a.shape}")

@@ -25,8 +25,14 @@ remembered), flagged by last_valid = False; update() does not raise.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
+    from falco_fsw.gnc._typing import FloatArray
+    from falco_fsw.messages import AttitudeEstimate
 
 __all__ = ["AttitudeController"]
 
@@ -36,7 +42,7 @@ DT_MAX_FACTOR = 2.0
 
 class AttitudeController:
     def __init__(self, kp_nm_per_rad: float, kd_nms_per_rad: float, roll_kp_nms_per_rad: float,
-                 period_s: float | None = None):
+                 period_s: float | None = None) -> None:
         self.kp = float(kp_nm_per_rad)
         self.period_s = None if period_s is None else float(period_s)
         self.kd = float(kd_nms_per_rad)
@@ -45,15 +51,15 @@ class AttitudeController:
         self.reset()
 
     @classmethod
-    def from_config(cls, cfg) -> "AttitudeController":
+    def from_config(cls, cfg: Config) -> AttitudeController:
         c = cfg.control
         return cls(c.pitch_yaw.kp_nm_per_rad, c.pitch_yaw.kd_nms_per_rad, c.roll.kp_nms_per_rad,
                    period_s=1.0 / c.rate_hz)
 
     def reset(self) -> None:
-        self._prev_e = None            # (e_θ, e_ψ) of the last cycle
+        self._prev_e: tuple[float, float] | None = None     # (e_θ, e_ψ) of the last cycle
 
-    def update(self, est, dt: float) -> np.ndarray:
+    def update(self, est: AttitudeEstimate, dt: float) -> FloatArray:
         try:
             theta, psi = float(est.q[1]), float(est.q[2])
             wx = float(est.omega_body[0])

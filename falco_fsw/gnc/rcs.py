@@ -11,6 +11,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Gas
 
 __all__ = ["NozzleError", "NozzleFlow", "choked_nozzle", "max_thrust_from_config"]
 
@@ -65,7 +69,7 @@ def choked_nozzle(p1_pa: float, T1_k: float, p2_pa: float, gamma: float, R: floa
     return NozzleFlow(T2=T2, p_cr=p_cr, U2=U2, mdot=mdot, thrust=U2 * mdot)  # eq. (5)
 
 
-def max_thrust_from_config(gas) -> float:
+def max_thrust_from_config(gas: Gas) -> float:
     """Maximum thrust of one valve (N) from cfg.rcs.gas, eq. (5)."""
     return choked_nozzle(gas.regulated_pressure_pa, gas.regulated_temperature_k,
                          gas.ambient_pressure_pa, gas.gamma, gas.gas_constant_j_per_kgk,

@@ -5,10 +5,15 @@ call. Shared by simplex.py and estimator.py.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Sequence
+
+if TYPE_CHECKING:
+    from falco_fsw.gnc._typing import Matrix
+
 __all__ = ["inv3"]
 
 
-def inv3(m, rel_tol: float = 0.0):
+def inv3(m: Sequence[Sequence[float]], rel_tol: float = 0.0) -> Matrix | None:
     """Inverse of the 3x3 matrix m (nested lists or tuples) as nested lists.
 
     Returns None when |det| <= rel_tol · max|m_ij|³ (singular for this purpose); with

@@ -9,16 +9,23 @@ below the first table duty the valve gives 0 N; above the last, the last thrust.
 from __future__ import annotations
 
 from bisect import bisect_right
+from typing import TYPE_CHECKING, Iterable, SupportsFloat
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from falco_fsw import config
+    from falco_fsw.gnc._typing import FloatArray, IntArray
 
 __all__ = ["ValveCurve"]
 
 
 class ValveCurve:
-    def __init__(self, pwm_counts, thrust_n, pwm_max_counts: int = 1023):
-        duty = np.asarray(pwm_counts, dtype=float)
-        thrust = np.asarray(thrust_n, dtype=float)
+    def __init__(self, pwm_counts: ArrayLike, thrust_n: ArrayLike, pwm_max_counts: int = 1023) -> None:
+        duty: FloatArray = np.asarray(pwm_counts, dtype=float)
+        thrust: FloatArray = np.asarray(thrust_n, dtype=float)
         if duty.ndim != 1 or duty.shape != thrust.shape or duty.size < 2:
             raise ValueError("valve curve: pwm_counts and thrust_n must be 1-D of the same length (>= 2)")
         if not (np.all(np.isfinite(duty)) and np.all(np.isfinite(thrust))):
@@ -34,21 +41,21 @@ class ValveCurve:
         keep = np.concatenate([[True], np.diff(thrust) > 0])
         self._fwd_thrust = thrust[keep]
         self._fwd_duty = duty[keep]
-        self._fx = self._fwd_thrust.tolist()
-        self._fy = self._fwd_duty.tolist()
+        self._fx: list[float] = self._fwd_thrust.tolist()
+        self._fy: list[float] = self._fwd_duty.tolist()
         self.max_thrust_n = float(thrust[-1])
 
     @classmethod
-    def from_config(cls, curve) -> "ValveCurve":
+    def from_config(cls, curve: config.ValveCurve) -> ValveCurve:
         """From cfg.rcs.valve_curve."""
         return cls(curve.pwm_counts, curve.thrust_n, curve.pwm_max_counts)
 
-    def duty_for_thrust(self, thrust_n) -> np.ndarray:
+    def duty_for_thrust(self, thrust_n: ArrayLike) -> IntArray:
         """PWM duty (int32 counts) for each thrust (N); <= 0 N or NaN -> 0 (shut)."""
         if type(thrust_n) is np.ndarray:
             if thrust_n.ndim == 1 and thrust_n.size <= 16:
                 return self._duty_small(thrust_n.tolist())
-        elif type(thrust_n) in (list, tuple) and len(thrust_n) <= 16:
+        elif isinstance(thrust_n, (list, tuple)) and len(thrust_n) <= 16:
             try:
                 return self._duty_small(thrust_n)
             except TypeError:                  # nested: the general path below
@@ -58,7 +65,7 @@ class ValveCurve:
         duty = np.where(t > 0.0, duty, 0.0)           # NaN compares False: shut
         return np.rint(duty).astype(np.int32)
 
-    def _duty_small(self, thrust_n) -> np.ndarray:
+    def _duty_small(self, thrust_n: Iterable[SupportsFloat]) -> IntArray:
         """The same map in plain floats for the cycle's few valves: numpy's per-call
         overhead is most of the cost for 4 values. np.interp's formula and np.rint's
         half-to-even rounding (Python's round), so the result is identical."""
@@ -78,7 +85,7 @@ class ValveCurve:
                 out.append(round(slope * (t - xs[j]) + ys[j]))
         return np.array(out, dtype=np.int32)
 
-    def thrust_for_duty(self, duty_counts) -> np.ndarray:
+    def thrust_for_duty(self, duty_counts: ArrayLike) -> FloatArray:
         """Thrust (N) a valve gives at each duty; below the first table duty 0 N."""
         d = np.asarray(duty_counts, dtype=float)
         t = np.interp(d, self.pwm_counts, self.thrust_n)
