@@ -43,17 +43,32 @@ from __future__ import annotations
 
 import enum
 import math
-from typing import Optional
+from typing import TYPE_CHECKING, Final, Iterable, Optional
 
 import numpy as np
 
 from falco_fsw.gnc.rcs_geometry import torque_matrix
 from falco_fsw.gnc.simplex import WarmStart, solve_lp_lists, warm_only
 
+if TYPE_CHECKING:
+    from typing import Sequence, TypeAlias
+
+    from numpy.typing import ArrayLike
+
+    from falco_fsw.config import Config
+    from falco_fsw.gnc._typing import FloatArray, Matrix, Vector
+
+    # Nozzle thrust bounds, N: one number for every nozzle, or one per nozzle.
+    Bounds: TypeAlias = float | Sequence[float] | FloatArray
+
 __all__ = ["AllocStatus", "ThrustAllocator", "closed_form_allocate", "falco4_B", "roll_rotation"]
 
 _ONE_TOL = 1e-12      # s*, t* this close to 1 count as the full demand
-_FROM_CONFIG = object()   # from_config's r_max default: cfg.rcs.max_thrust_n
+class _FromConfig(enum.Enum):
+    FROM_CONFIG = "from_config"
+
+
+_FROM_CONFIG: Final = _FromConfig.FROM_CONFIG   # from_config's r_max default: cfg.rcs.max_thrust_n
 _isfinite = math.isfinite
 
 
@@ -67,14 +82,14 @@ class AllocStatus(enum.IntFlag):
     SOLVER_FAILED = 4      # the LP did not reach an optimum (not expected): zero thrust
 
 
-def falco4_B(f: float, h: float) -> np.ndarray:
+def falco4_B(f: float, h: float) -> FloatArray:
     """Eq. (31)."""
     return np.array([[-f, f, -f, f],
                      [-h, 0.0, h, 0.0],
                      [0.0, -h, 0.0, h]])
 
 
-def roll_rotation(roll: float) -> np.ndarray:
+def roll_rotation(roll: float) -> FloatArray:
     """R_φ of eq. (50): demand-frame torque = R_φ × body torque.
 
     Not the R_φ of eq. (11): that one is a frame rotation, [[1, 0, 0], [0, Cφ, Sφ],
@@ -86,19 +101,19 @@ def roll_rotation(roll: float) -> np.ndarray:
 class ThrustAllocator:
     """Thrusts (N, one per nozzle) for a torque demand (N·m) at a roll angle (rad)."""
 
-    def __init__(self, f: float, h: float, r_max: Optional[float] = None):
+    def __init__(self, f: float, h: float, r_max: Optional[Bounds] = None) -> None:
         """The FALCO-4 four-nozzle layout of eq. (31), roll arm f and nozzle arm h in m;
         r_max (N, every nozzle) None = unbounded thrust."""
         self._setup(falco4_B(float(f), float(h)), r_max)
 
     @classmethod
-    def from_matrix(cls, B, r_max: Optional[float] = None) -> "ThrustAllocator":
+    def from_matrix(cls, B: ArrayLike, r_max: Optional[Bounds] = None) -> ThrustAllocator:
         self = cls.__new__(cls)
         self._setup(np.asarray(B, dtype=float), r_max)
         return self
 
     @classmethod
-    def from_config(cls, cfg, r_max=_FROM_CONFIG) -> "ThrustAllocator":
+    def from_config(cls, cfg: Config, r_max: Optional[Bounds] | _FromConfig = _FROM_CONFIG) -> ThrustAllocator:
         """B from cfg.rcs.nozzles (eq. 31: position × direction), every nozzle bounded by
         R_max = cfg.rcs.max_thrust_n (eq. 5, 48).
 
@@ -107,14 +122,14 @@ class ThrustAllocator:
         bound = cfg.rcs.max_thrust_n if r_max is _FROM_CONFIG else r_max
         return cls.from_matrix(torque_matrix(cfg.rcs.nozzles), bound)
 
-    def _setup(self, B: np.ndarray, r_max: Optional[float]) -> None:
+    def _setup(self, B: FloatArray, r_max: Optional[Bounds]) -> None:
         if B.ndim != 2 or B.shape[0] != 3 or B.shape[1] < 3 or not np.all(np.isfinite(B)):
             raise ValueError(f"torque matrix B must be finite and 3 x n (n >= 3), got shape {B.shape}")
         if np.linalg.matrix_rank(B) < 3:
             raise ValueError("torque matrix B has rank < 3: the nozzles cannot make every torque")
         self.B = B
         self.n = B.shape[1]
-        self._rows = B.tolist()
+        self._rows: Matrix = B.tolist()
         self._ones = [1.0] * self.n
         self._warm_min = WarmStart()
         self._warm_a = WarmStart()
@@ -130,7 +145,7 @@ class ThrustAllocator:
         self.last_scale = (1.0, 1.0)     # (s*, t*): pitch/yaw and roll fractions delivered
 
     @property
-    def bounds(self) -> tuple:
+    def bounds(self) -> tuple[float, ...]:
         """The upper bound of each nozzle's thrust (N); inf = unbounded."""
         return tuple(self._ub)
 
@@ -155,7 +170,7 @@ class ThrustAllocator:
         elif not self.set_bounds(value):
             self._bounds_ok = False
 
-    def set_bounds(self, r_max_per_nozzle) -> bool:
+    def set_bounds(self, r_max_per_nozzle: Bounds) -> bool:
         """Upper bound of every nozzle's thrust for the next allocate() calls, in N.
 
         A number (the same for every nozzle) or one number per nozzle. Meant to be
@@ -179,7 +194,9 @@ class ThrustAllocator:
                 return False
             if isinstance(x, np.ndarray):
                 x = x.tolist()                 # floats (a 0-d array gives one float)
-            if not hasattr(x, "__len__"):      # an int, a numpy scalar: the same bound everywhere
+            # an int, a numpy scalar: the same bound everywhere (a float never has a len:
+            # the isinstance only tells the type checker so)
+            if not hasattr(x, "__len__") or isinstance(x, float):
                 return self.set_bounds(float(x))
             if len(x) != self.n:
                 return False
@@ -193,15 +210,17 @@ class ThrustAllocator:
         self._bounds_ok = True
         return True
 
-    def torque(self, thrusts, roll: float) -> np.ndarray:
+    def torque(self, thrusts: ArrayLike, roll: float) -> FloatArray:
         """The demand-frame torque (eq. 50) these thrusts make at this roll angle."""
-        return roll_rotation(roll) @ (self.B @ np.asarray(thrusts, dtype=float))
+        t: FloatArray = np.asarray(thrusts, dtype=float)
+        return roll_rotation(roll) @ (self.B @ t)
 
-    def body_torque(self, thrusts) -> np.ndarray:
+    def body_torque(self, thrusts: ArrayLike) -> FloatArray:
         """Body-axis torque of eq. (31)."""
-        return self.B @ np.asarray(thrusts, dtype=float)
+        t: FloatArray = np.asarray(thrusts, dtype=float)
+        return self.B @ t
 
-    def allocate(self, tau, roll: float) -> np.ndarray:
+    def allocate(self, tau: Vector, roll: float) -> FloatArray:
         try:
             tx, ty, tz = float(tau[0]), float(tau[1]), float(tau[2])
             roll = float(roll)
@@ -219,7 +238,7 @@ class ThrustAllocator:
         rows, ub = self._rows, self._ub
 
         b = [tx, by, bz]
-        x = None
+        x: list[float] | None = None
         if self.last_status != AllocStatus.SATURATED:
             # (after a saturated cycle the basis of LP C was for the scaled torque:
             # trying it on the full demand would almost always fail; LPs A-C decide)
@@ -239,14 +258,14 @@ class ThrustAllocator:
         A_rows = [rows[0] + [0.0, -tx], rows[1] + [-by, 0.0], rows[2] + [-bz, 0.0]]
         cost = [0.0] * n + [-1.0, 0.0]
         ra = solve_lp_lists(cost, A_rows, [0.0, 0.0, 0.0], ub + [1.0, 1.0], self._warm_a)
-        if ra.status != "optimal":
+        if ra.status != "optimal" or ra.x is None:     # (an optimal result always has x)
             return self._fail()
         s_star = 1.0 if ra.x[n] >= 1.0 - _ONE_TOL else ra.x[n]
         # LP B: max t at s*.
         B_rows = [rows[0] + [-tx], rows[1] + [0.0], rows[2] + [0.0]]
         rb = solve_lp_lists([0.0] * n + [-1.0], B_rows, [0.0, s_star * by, s_star * bz], ub + [1.0],
                     self._warm_b)
-        if rb.status != "optimal":
+        if rb.status != "optimal" or rb.x is None:
             return self._fail()
         t_star = 1.0 if rb.x[n] >= 1.0 - _ONE_TOL else rb.x[n]
         # LP C: min total thrust for the torque decided above.
@@ -258,14 +277,14 @@ class ThrustAllocator:
         self.last_scale = (s_star, t_star)
         return np.array(rc.x)
 
-    def _fail(self) -> np.ndarray:
+    def _fail(self) -> FloatArray:
         self.last_status = AllocStatus.SOLVER_FAILED
         self.last_scale = (0.0, 0.0)
         return np.zeros(self.n)
 
 
-def closed_form_allocate(tau, roll: float, f: float, h: float,
-                         r_max: Optional[float] = None) -> np.ndarray:
+def closed_form_allocate(tau: Iterable[float], roll: float, f: float, h: float,
+                         r_max: Optional[float] = None) -> FloatArray:
     """Independent reference for the four-nozzle layout of eq. (31) (no LP).
 
     In body axes (τ_B = R_φᵀ τ): a = τy_B/h = R3 − R1, b = τz_B/h = R4 − R2,
@@ -294,5 +313,5 @@ def closed_form_allocate(tau, roll: float, f: float, h: float,
             c = math.copysign(room, c)
     P = max(abs(a), abs(b) - c)
     Q = P + c
-    R = np.array([(P - a) / 2.0, (Q - b) / 2.0, (P + a) / 2.0, (Q + b) / 2.0])
+    R: FloatArray = np.array([(P - a) / 2.0, (Q - b) / 2.0, (P + a) / 2.0, (Q + b) / 2.0])
     return np.maximum(R, 0.0)

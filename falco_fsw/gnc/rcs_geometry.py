@@ -25,11 +25,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Iterable, Optional, Sequence
 
 import numpy as np
 
 from falco_fsw.gnc.simplex import solve_lp
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Nozzle
+    from falco_fsw.gnc._typing import FloatArray
 
 __all__ = ["NozzleGeometry", "nozzle_geometry", "torque_matrix", "SHARED_ARM_TOL"]
 
@@ -39,7 +43,7 @@ SHARED_ARM_TOL = 0.01      # arms within 1 % of their mean count as one f (or h)
 
 @dataclass(frozen=True)
 class NozzleGeometry:
-    B: np.ndarray                         # 3 x n, eq. (31): column j = r_j × d_j, N·m/N
+    B: FloatArray                         # 3 x n, eq. (31): column j = r_j × d_j, N·m/N
     roll_arms_m: tuple[float, ...]        # |B[0, j]|
     pitch_yaw_arms_m: tuple[float, ...]   # |B[1:, j]|
     f_m: Optional[float]                  # figure 3's roll arm, shared by every nozzle; None if not
@@ -51,16 +55,16 @@ class NozzleGeometry:
         return self.max_roll_torque_per_n * float(r_max_n)
 
 
-def torque_matrix(nozzles) -> np.ndarray:
+def torque_matrix(nozzles: Iterable[Nozzle]) -> FloatArray:
     """B of eq. (31): column j = r_j × d_j (moment arm × unit force direction, body axes).
 
     `nozzles`: objects with `position_m` and `direction` (3 numbers each), as in
     cfg.rcs.nozzles. Raises ValueError for an empty list or a non-finite / non-3-vector
     entry (the configuration loader has already refused those for a loaded file)."""
-    cols = []
+    cols: list[FloatArray] = []
     for j, nz in enumerate(nozzles):
-        r = np.asarray(nz.position_m, dtype=float)
-        d = np.asarray(nz.direction, dtype=float)
+        r: FloatArray = np.asarray(nz.position_m, dtype=float)
+        d: FloatArray = np.asarray(nz.direction, dtype=float)
         if r.shape != (3,) or d.shape != (3,) or not (np.all(np.isfinite(r)) and np.all(np.isfinite(d))):
             raise ValueError(f"nozzle {j}: position_m and direction must be 3 finite numbers each")
         cols.append(np.cross(r, d))
@@ -76,16 +80,16 @@ def _shared(arms: Sequence[float]) -> Optional[float]:
     return None
 
 
-def _max_pure_roll(B: np.ndarray, sense: float) -> float:
+def _max_pure_roll(B: FloatArray, sense: float) -> float:
     """max t s.t. B R = (sense·t, 0, 0), 0 <= R <= 1 (R in N, t in N·m), t >= 0."""
     n = B.shape[1]
     A = np.column_stack([B, [-sense, 0.0, 0.0]])
     res = solve_lp([0.0] * n + [-1.0], A, [0.0, 0.0, 0.0], [1.0] * n + [math.inf])
     # t = 0, R = 0 is always feasible and R is bounded, so the LP always has an optimum
-    return float(res.x[n]) if res.status == "optimal" else 0.0
+    return float(res.x[n]) if res.status == "optimal" and res.x is not None else 0.0
 
 
-def nozzle_geometry(nozzles) -> NozzleGeometry:
+def nozzle_geometry(nozzles: Iterable[Nozzle]) -> NozzleGeometry:
     """B, the per-nozzle arms, f, h and eq. (48)'s max τx from the nozzle list (see the
     module docstring). Pure: the same list gives the same numbers."""
     B = torque_matrix(nozzles)

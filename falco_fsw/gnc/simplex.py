@@ -36,10 +36,17 @@ Tolerances (absolute; the allocator's numbers are O(1e-3..1) N and N·m):
 """
 from __future__ import annotations
 
+import enum
 import math
-from typing import NamedTuple, Optional, Sequence
+from typing import TYPE_CHECKING, Final, Literal, NamedTuple, Optional, Sequence, TypeAlias
 
 from falco_fsw.gnc.small_linalg import inv3
+
+if TYPE_CHECKING:
+    from falco_fsw.gnc._typing import FloatArray, Matrix, Vector
+
+    # one remembered basis: (basis, upper_set, c, A, B⁻¹ or None), see WarmStart.__init__
+    _Basis: TypeAlias = tuple[tuple[int, ...], tuple[int, ...], list[float], Matrix, Matrix | None]
 
 __all__ = ["LPResult", "WarmStart", "solve_lp", "solve_lp_lists", "warm_only",
            "PIVOT_TOL", "COST_TOL", "FEAS_TOL", "RATIO_TOL"]
@@ -53,14 +60,21 @@ MAX_ITER_PER_DIM = 50
 _INF = math.inf
 
 
+LPStatus: TypeAlias = Literal["optimal", "infeasible", "unbounded", "iteration_limit"]
+
+
 class LPResult(NamedTuple):
-    status: str                 # "optimal", "infeasible", "unbounded" (or "iteration_limit")
-    x: Optional[list]           # the solution (list of floats) when optimal, else None
+    status: LPStatus            # "optimal", "infeasible", "unbounded" (or "iteration_limit")
+    x: Optional[list[float]]    # the solution (list of floats) when optimal, else None
     objective: float            # cᵀx when optimal, nan otherwise (−inf when unbounded)
     iterations: int             # pivots and bound flips, both phases
 
 
-_UNSET = object()
+class _Unset(enum.Enum):
+    UNSET = "unset"             # _try_basis's Binv not given (None already means singular)
+
+
+_UNSET: Final = _Unset.UNSET
 WARM_BASES = 4               # optimal bases remembered per LP shape (most recent first)
 
 
@@ -72,15 +86,15 @@ class WarmStart:
 
     __slots__ = ("hits", "misses", "recent")
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.hits = 0
         self.misses = 0
-        # [[basic column of each row, non-basic columns at their upper bound, the c and A
-        #   objects the basis was optimal for, B⁻¹ or None]], most recent first
-        self.recent = []
+        # [(basic column of each row, non-basic columns at their upper bound, the c and A
+        #   objects the basis was optimal for, B⁻¹ or None)], most recent first
+        self.recent: list[_Basis] = []
 
-    def remember(self, basis, upper_set, c, A) -> None:
-        entry = [tuple(basis), tuple(upper_set), c, A, None]   # + its inverse, once known
+    def remember(self, basis: Sequence[int], upper_set: Sequence[int], c: list[float], A: Matrix) -> None:
+        entry: _Basis = (tuple(basis), tuple(upper_set), c, A, None)   # + its inverse, once known
         rec = self.recent
         for i, e in enumerate(rec):
             if e[0] == entry[0] and e[1] == entry[1]:
@@ -92,7 +106,7 @@ class WarmStart:
     def forget(self) -> None:
         self.recent = []
 
-    def attempt(self, c, A, b, ub):
+    def attempt(self, c: list[float], A: Matrix, b: list[float], ub: list[float]) -> list[float] | None:
         """x from the first remembered basis optimal for this data (it moves to the
         front), else None; counts a hit or a miss."""
         rec = self.recent
@@ -101,8 +115,8 @@ class WarmStart:
             same_A = A is A0
             if Binv is None or not same_A:
                 Binv = _inverse(A, basis, len(A))
-                if same_A:
-                    entry[4] = Binv        # the same matrix object: the inverse is reusable
+                if same_A:                 # the same matrix object: the inverse is reusable
+                    rec[i] = (basis, upper_set, c0, A0, Binv)
             x = _try_basis(c, A, b, ub, basis, upper_set, same_A and c is c0, Binv)
             if x is not None:
                 if i:
@@ -113,7 +127,7 @@ class WarmStart:
         return None
 
 
-def _pivot(T, r, e):
+def _pivot(T: Matrix, r: int, e: int) -> list[float]:
     """One Gauss-Jordan step in place: row r scaled to T[r][e] = 1, column e cleared
     elsewhere. Returns the scaled pivot row."""
     row = T[r]
@@ -130,7 +144,7 @@ def _pivot(T, r, e):
     return row
 
 
-def _inverse(A, basis, m):
+def _inverse(A: Matrix, basis: Sequence[int], m: int) -> Matrix | None:
     """Inverse of the basis columns of A (lists), None when (nearly) singular."""
     if m == 3:                                   # the allocator's case: cofactors, no loops
         return inv3([[row[j] for j in basis] for row in A], PIVOT_TOL)
@@ -145,7 +159,9 @@ def _inverse(A, basis, m):
     return [row[m:] for row in aug]
 
 
-def _try_basis(c, A, b, ub, basis, upper_set, dual_known_ok=False, Binv=_UNSET):
+def _try_basis(c: list[float], A: Matrix, b: list[float], ub: list[float], basis: Sequence[int],
+               upper_set: Sequence[int], dual_known_ok: bool = False,
+               Binv: Matrix | None | _Unset = _UNSET) -> list[float] | None:
     """x if (basis, upper_set) is optimal for this data, else None.
 
     dual_known_ok: c and A are the very objects this basis was optimal for, so the
@@ -201,7 +217,8 @@ def _try_basis(c, A, b, ub, basis, upper_set, dual_known_ok=False, Binv=_UNSET):
     return x
 
 
-def _try_basis3(c, A, b, ub, basis, upper_set, dual_known_ok, Binv, n):
+def _try_basis3(c: list[float], A: Matrix, b: list[float], ub: list[float], basis: Sequence[int],
+                upper_set: Sequence[int], dual_known_ok: bool, Binv: Matrix, n: int) -> list[float] | None:
     """_try_basis for 3 rows (the allocator's), unrolled: the same operations in the
     same order, so the same floats, without the loops' overhead."""
     (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = Binv
@@ -244,26 +261,28 @@ def _try_basis3(c, A, b, ub, basis, upper_set, dual_known_ok, Binv, n):
     return x
 
 
-def warm_only(c: list, A: list, b: list, ub: list, warm: WarmStart):
+def warm_only(c: list[float], A: Matrix, b: list[float], ub: list[float],
+              warm: WarmStart) -> list[float] | None:
     """x from the remembered basis when it is optimal for this data, else None (no solve)."""
     if not warm.recent:
         return None
     return warm.attempt(c, A, b, ub)
 
 
-def _as_rows(A) -> list:
+def _as_rows(A: Sequence[Sequence[float]] | FloatArray) -> Matrix:
     if hasattr(A, "tolist"):
         A = A.tolist()
     return [[float(v) for v in row] for row in A]
 
 
-def _as_vec(v) -> list:
+def _as_vec(v: Vector) -> list[float]:
     if hasattr(v, "tolist"):
         v = v.tolist()
     return [float(x) for x in v]
 
 
-def _iterate(T, beta, basis, is_basic, at_upper, ub, d, ncol, max_iter):
+def _iterate(T: Matrix, beta: list[float], basis: list[int], is_basic: list[bool], at_upper: list[bool],
+             ub: list[float], d: list[float], ncol: int, max_iter: int) -> tuple[LPStatus, int]:
     """Run simplex iterations on the tableau in place. Returns (status, iterations)."""
     m = len(T)
     it = 0
@@ -338,8 +357,8 @@ def _iterate(T, beta, basis, is_basic, at_upper, ub, d, ncol, max_iter):
         d[e] = 0.0
 
 
-def solve_lp(c: Sequence[float], A_eq, b_eq: Sequence[float], upper=None,
-             warm: Optional[WarmStart] = None) -> LPResult:
+def solve_lp(c: Vector, A_eq: Sequence[Sequence[float]] | FloatArray, b_eq: Vector,
+             upper: Vector | None = None, warm: Optional[WarmStart] = None) -> LPResult:
     """Solve min cᵀx s.t. A_eq x = b_eq, 0 ≤ x ≤ upper. See the module docstring.
 
     Raises ValueError for mismatched shapes or non-finite c, A_eq, b_eq, or NaN /
@@ -366,7 +385,7 @@ def solve_lp(c: Sequence[float], A_eq, b_eq: Sequence[float], upper=None,
     return solve_lp_lists(c, A, b, ub, warm)
 
 
-def solve_lp_lists(c: list, A: list, b: list, ub: list, warm: Optional[WarmStart] = None,
+def solve_lp_lists(c: list[float], A: Matrix, b: list[float], ub: list[float], warm: Optional[WarmStart] = None,
                    try_warm: bool = True) -> LPResult:
     """solve_lp without its checks and copies: the entry for a caller in the control
     cycle (the allocator) that validates its own data once.
