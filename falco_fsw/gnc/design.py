@@ -20,11 +20,20 @@ numpy, no scipy).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Callable, Optional, Sequence, TypedDict
 
 import numpy as np
 
 from falco_fsw.gnc.model import aero_matrices
-from falco_fsw.gnc.rcs_geometry import nozzle_geometry
+from falco_fsw.gnc.rcs_geometry import NozzleGeometry, nozzle_geometry
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from falco_fsw.config import Config
+    from falco_fsw.gnc._typing import FloatArray
+
+    ComplexArray = NDArray[np.complex128]
 
 __all__ = ["linearize", "design_report", "loop_margins", "frequency_margins", "discrete_pd_margins",
            "zoh_second_order", "roll_gain_eq48"]
@@ -35,7 +44,67 @@ GRID_POINTS = 20001
 BISECT_STEPS = 80
 
 
-def linearize(cfg, C1: float = 0.5, C2: float = 0.1) -> dict:
+class Linearization(TypedDict):
+    """linearize(): eq. (40) at the vertical."""
+    C1: float
+    C2: float
+    d_qddot_d_q: FloatArray
+    d_qddot_d_qdot: FloatArray
+    d_qddot_d_tau: FloatArray
+    roll_b: float
+    pitch_a0: float
+    pitch_a1: float
+    pitch_b: float
+    yaw_a0: float
+    yaw_a1: float
+    yaw_b: float
+
+
+class Margins(TypedDict):
+    """frequency_margins(): None where there is no crossover (gain margin: infinite)."""
+    crossover_rad_s: Optional[float]
+    phase_margin_deg: Optional[float]
+    gain_margin_db: Optional[float]
+    phase_crossover_rad_s: Optional[float]
+
+
+class DesignReport(TypedDict):
+    """design_report(): what `falco design` prints (see the module docstring)."""
+    C1: float
+    C2: float
+    roll_b: float
+    pitch_a0: float
+    pitch_a1: float
+    pitch_b: float
+    yaw_a0: float
+    yaw_a1: float
+    yaw_b: float
+    pitch_kp_nm_per_rad: float
+    pitch_kd_nms_per_rad: float
+    crossover_rad_s: Optional[float]
+    phase_margin_deg: Optional[float]
+    gain_margin_db: Optional[float]
+    roll_arm_f_m: Optional[float]
+    pitch_yaw_arm_h_m: Optional[float]
+    nozzle_roll_arms_m: list[float]
+    nozzle_pitch_yaw_arms_m: list[float]
+    max_thrust_n: float
+    max_roll_torque_nm: float
+    roll_gain: float
+    roll_gain_config: float
+    roll_crossover_rad_s: Optional[float]
+    roll_phase_margin_deg: Optional[float]
+    roll_gain_margin_db: Optional[float]
+    sample_time_s: float
+    discrete_pd_b0_nm_per_rad: float
+    discrete_pd_b1_nm_per_rad: float
+    discrete_roll_gain_nms_per_rad: float
+    discrete_crossover_rad_s: Optional[float]
+    discrete_phase_margin_deg: Optional[float]
+    discrete_gain_margin_db: Optional[float]
+
+
+def linearize(cfg: Config, C1: float = 0.5, C2: float = 0.1) -> Linearization:
     """Eq. (40) at the vertical for aerodynamic coefficients C1 (N·m/rad), C2 (N·m·s/rad)."""
     J = np.array(cfg.vehicle.inertia_kgm2, dtype=float)
     Jinv = np.linalg.inv(J)
@@ -51,12 +120,12 @@ def linearize(cfg, C1: float = 0.5, C2: float = 0.1) -> dict:
     }
 
 
-def _L(num, den, w):
+def _L(num: Sequence[float], den: Sequence[float], w: FloatArray) -> ComplexArray:
     s = 1j * w
     return np.polyval(num, s) / np.polyval(den, s)
 
 
-def _bisect(fun, lo, hi):
+def _bisect(fun: Callable[[float], float], lo: float, hi: float) -> float:
     flo = fun(lo)
     for _ in range(BISECT_STEPS):
         mid = 0.5 * (lo + hi)
@@ -68,7 +137,8 @@ def _bisect(fun, lo, hi):
     return 0.5 * (lo + hi)
 
 
-def frequency_margins(L, w_min: float, w_max: float, points: int = GRID_POINTS) -> dict:
+def frequency_margins(L: Callable[[FloatArray], ComplexArray], w_min: float, w_max: float,
+                      points: int = GRID_POINTS) -> Margins:
     """Margins of a loop given by its frequency response L(w) (vectorised, complex).
 
     Gain crossovers are the sign changes of |L| − 1 on a logarithmic grid over
@@ -82,12 +152,12 @@ def frequency_margins(L, w_min: float, w_max: float, points: int = GRID_POINTS) 
     mag_db = 20 * np.log10(np.abs(Lw))
     phase = np.unwrap(np.angle(Lw))
 
-    def L1(lw):
+    def L1(lw: float) -> complex:
         return complex(L(np.array([10.0 ** lw]))[0])
 
-    def phase_at(lw, k):       # phase at 10**lw on the unwrapped branch of grid point k
+    def phase_at(lw: float, k: int | np.intp) -> float:   # phase at 10**lw on the unwrapped branch of grid point k
         p = np.angle(L1(lw))
-        return phase[k] + (p - phase[k] + math.pi) % (2 * math.pi) - math.pi
+        return float(phase[k] + (p - phase[k] + math.pi) % (2 * math.pi) - math.pi)
 
     crossover, pm = None, None
     for k in np.nonzero(np.diff(np.sign(mag_db)) != 0)[0]:
@@ -109,12 +179,12 @@ def frequency_margins(L, w_min: float, w_max: float, points: int = GRID_POINTS) 
             "gain_margin_db": gm_db, "phase_crossover_rad_s": w_pc}
 
 
-def loop_margins(num, den) -> dict:
+def loop_margins(num: Sequence[float], den: Sequence[float]) -> Margins:
     """Margins of the continuous loop L(s) = num(s)/den(s) (coefficients, highest power first)."""
     return frequency_margins(lambda w: _L(num, den, w), GRID_W_MIN, GRID_W_MAX)
 
 
-def _expm(M: np.ndarray) -> np.ndarray:
+def _expm(M: FloatArray) -> FloatArray:
     """Matrix exponential by scaling and squaring of a Taylor series (small matrices)."""
     norm = float(np.abs(M).sum(axis=1).max())
     k = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
@@ -129,7 +199,7 @@ def _expm(M: np.ndarray) -> np.ndarray:
     return E
 
 
-def zoh_second_order(a0: float, a1: float, b: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+def zoh_second_order(a0: float, a1: float, b: float, Ts: float) -> tuple[FloatArray, FloatArray]:
     """(Φ, Γ) of θ̈ = −a0 θ − a1 θ̇ + b u under a zero-order hold of period Ts."""
     M = np.zeros((3, 3))
     M[0, 1] = 1.0
@@ -138,7 +208,7 @@ def zoh_second_order(a0: float, a1: float, b: float, Ts: float) -> tuple[np.ndar
     return E[:2, :2], E[:2, 2]
 
 
-def discrete_pd_margins(a0: float, a1: float, b: float, K: float, Td: float, Ts: float) -> dict:
+def discrete_pd_margins(a0: float, a1: float, b: float, K: float, Td: float, Ts: float) -> Margins:
     """Margins of eq. (45)'s PD on the zero-order-hold pitch plant (no extra delay).
 
     G(z) = [1 0](zI − Φ)⁻¹ Γ, C(z) = K + T_d (1 − z⁻¹)/T_s; the grid ends just below
@@ -148,9 +218,9 @@ def discrete_pd_margins(a0: float, a1: float, b: float, K: float, Td: float, Ts:
     (p11, p12), (p21, p22) = Phi
     g1, g2 = Gam
 
-    def L(w):
-        z = np.exp(1j * w * Ts)
-        G = ((z - p22) * g1 + p12 * g2) / ((z - p11) * (z - p22) - p12 * p21)
+    def L(w: FloatArray) -> ComplexArray:
+        z: ComplexArray = np.exp(1j * w * Ts)
+        G: ComplexArray = ((z - p22) * g1 + p12 * g2) / ((z - p11) * (z - p22) - p12 * p21)
         return (K + Td * (1.0 - 1.0 / z) / Ts) * G
 
     nyq = math.pi / Ts
@@ -163,7 +233,7 @@ def discrete_pd_margins(a0: float, a1: float, b: float, K: float, Td: float, Ts:
     return m
 
 
-def roll_gain_eq48(cfg, geometry=None) -> float:
+def roll_gain_eq48(cfg: Config, geometry: Optional[NozzleGeometry] = None) -> float:
     """K = max τx / max ω_φ, eq. (48). max τx is the largest pure roll torque the nozzles
     make with every valve at most R_max: 2 f R_max on the figure-3 ring, as the paper
     writes it, and the same LP for any other layout (gnc/rcs_geometry.py)."""
@@ -172,7 +242,7 @@ def roll_gain_eq48(cfg, geometry=None) -> float:
             / math.radians(cfg.control.roll.saturation_rate_dps))
 
 
-def design_report(cfg, C1: float = 0.5, C2: float = 0.1) -> dict:
+def design_report(cfg: Config, C1: float = 0.5, C2: float = 0.1) -> DesignReport:
     lin = linearize(cfg, C1, C2)
     geo = nozzle_geometry(cfg.rcs.nozzles)
     K = cfg.control.pitch_yaw.kp_nm_per_rad
