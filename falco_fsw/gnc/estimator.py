@@ -45,12 +45,43 @@ Implementation, chosen by cfg.estimator.filter:
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from falco_fsw.gnc.model import wrap_angle
 from falco_fsw.gnc.small_linalg import inv3
 from falco_fsw.messages import AttitudeEstimate, ImuSample
+
+if TYPE_CHECKING:
+    from typing import Any, Callable, Protocol, Sequence
+
+    from numpy.typing import ArrayLike, NDArray
+
+    from falco_fsw.config import Config
+    from falco_fsw.gnc._typing import FloatArray, Vector
+
+    _Row3 = tuple[float, float, float]
+    _Row6 = tuple[float, float, float, float, float, float]
+
+    class _FilterpyEKF(Protocol):
+        """What AttitudeEKF uses of filterpy.kalman.ExtendedKalmanFilter (filterpy has no
+        type information: this is its interface as filterpy documents it)."""
+        x: FloatArray
+        P: FloatArray
+        F: FloatArray
+        Q: FloatArray
+        R: FloatArray
+        B: FloatArray | float
+        y: FloatArray
+
+        def predict(self, u: FloatArray | float = 0) -> None: ...
+
+        def update(self, z: FloatArray, HJacobian: Callable[[FloatArray], FloatArray],
+                   Hx: Callable[[FloatArray], FloatArray], R: FloatArray | None = None,
+                   args: tuple[object, ...] = (), hx_args: tuple[object, ...] = (),
+                   residual: Callable[[FloatArray, FloatArray], FloatArray] = ...) -> None: ...
+
 
 __all__ = ["AttitudeEKF", "wrap_angle"]
 
@@ -63,9 +94,10 @@ DT_REUSE_REL = 1e-3        # see AttitudeEKF._set_dt
 _array = np.array
 
 
-def _filterpy_ekf():
+def _filterpy_ekf() -> _FilterpyEKF:
     from filterpy.kalman import ExtendedKalmanFilter     # pulls in scipy: only when asked
-    return ExtendedKalmanFilter(dim_x=6, dim_z=6, dim_u=3)
+    ekf: _FilterpyEKF = ExtendedKalmanFilter(dim_x=6, dim_z=6, dim_u=3)
+    return ekf
 
 
 _LEAN_FIELDS = ("x", "P", "F", "Q", "R", "B", "y")
@@ -75,47 +107,47 @@ class _LeanState:
     """The lean filter's fields, named and initialised as filterpy's ExtendedKalmanFilter
     has them, until AttitudeEKF.kf is read."""
 
-    def __init__(self):
-        self.x = np.zeros((6, 1))
-        self.P = np.eye(6)
-        self.F = np.eye(6)
-        self.Q = np.eye(6)
-        self.R = np.eye(6)
-        self.B = 0.0
-        self.y = np.zeros((6, 1))
+    def __init__(self) -> None:
+        self.x: FloatArray = np.zeros((6, 1))
+        self.P: FloatArray = np.eye(6)
+        self.F: FloatArray = np.eye(6)
+        self.Q: FloatArray = np.eye(6)
+        self.R: FloatArray = np.eye(6)
+        self.B: FloatArray | float = 0.0
+        self.y: FloatArray = np.zeros((6, 1))
 
 
 # The functions handed to filterpy's update (x is its 1-D state): on floats, one
 # np.array each at the end — the same formulas as W_η(q) q̇ and its Jacobian with
 # model.W_eta / W_eta_partials (eq. 20-21), without a 3x3 numpy product per term.
 
-def _h_full(x):
+def _h_full(x: FloatArray) -> FloatArray:
     f, t, s, p, qt, qs = x.tolist()
     return _array((f, t, s) + _rate_h(f, t, p, qt, qs))
 
 
-def _h_rates(x):
+def _h_rates(x: FloatArray) -> FloatArray:
     f, t, _s, p, qt, qs = x.tolist()
     return _array(_rate_h(f, t, p, qt, qs))
 
 
-def _H_full(x):
+def _H_full(x: FloatArray) -> FloatArray:
     Hw = _rate_model(x.tolist())[1]
     return _array((_EYE_ROWS[0], _EYE_ROWS[1], _EYE_ROWS[2], Hw[0], Hw[1], Hw[2]))
 
 
-def _H_rates(x):
+def _H_rates(x: FloatArray) -> FloatArray:
     return _array(_rate_model(x.tolist())[1])
 
 
-def _residual_full(z, hx):
+def _residual_full(z: FloatArray, hx: FloatArray) -> FloatArray:
     y = z - hx
     y[0] = wrap_angle(y[0])
     y[2] = wrap_angle(y[2])
     return y
 
 
-def _input_matrix(phi: float, theta: float, Jinv, dt: float) -> np.ndarray:
+def _input_matrix(phi: float, theta: float, Jinv: Sequence[Sequence[float]], dt: float) -> FloatArray:
     """B = [½T² G; T G], G = W_η(q)⁻¹ J⁻¹ with W_η⁻¹ in closed form (eq. 21 inverted).
     At θ = ±90° exactly W_η is singular: LinAlgError, as np.linalg.solve raises."""
     sf, cf = math.sin(phi), math.cos(phi)
@@ -134,14 +166,16 @@ def _input_matrix(phi: float, theta: float, Jinv, dt: float) -> np.ndarray:
 
 
 class AttitudeEKF:
-    def __init__(self, J, process_accel_std_rps2: float, angle_std_rad: float, rate_std_rps: float,
-                 initial_angle_std_rad: float, initial_rate_std_rps: float, fast: bool = False):
-        self.J = np.asarray(J, dtype=float)
-        self.Jinv = np.linalg.inv(self.J)
-        self._Jinv_rows = self.Jinv.tolist()
+    def __init__(self, J: ArrayLike, process_accel_std_rps2: float, angle_std_rad: float, rate_std_rps: float,
+                 initial_angle_std_rad: float, initial_rate_std_rps: float, fast: bool = False) -> None:
+        self.J: FloatArray = np.asarray(J, dtype=float)
+        # numpy's stubs type inv() as floating[Any]; of a float64 matrix it is float64
+        self.Jinv = cast("FloatArray", np.linalg.inv(self.J))
+        self._Jinv_rows: list[list[float]] = self.Jinv.tolist()
         self.sigma_a = float(process_accel_std_rps2)
         self.fast = bool(fast)
-        self._kf = _LeanState() if self.fast else _filterpy_ekf()
+        # filterpy's filter; or, in the lean mode, its fields alone until .kf is read
+        self._kf: _LeanState | _FilterpyEKF = _LeanState() if self.fast else _filterpy_ekf()
         self._kf.x = np.zeros(6)
         self._R_full = np.diag([angle_std_rad ** 2] * 3 + [rate_std_rps ** 2] * 3)
         self._R_rates = np.diag([rate_std_rps ** 2] * 3)
@@ -149,7 +183,7 @@ class AttitudeEKF:
         self._r_rate = float(rate_std_rps) ** 2
         self._kf.R = self._R_full
         self._P0 = np.diag([initial_angle_std_rad ** 2] * 3 + [initial_rate_std_rps ** 2] * 3)
-        self._dt_cached = None
+        self._dt_cached: float | None = None
         self.initialized = False
         self.t_s = 0.0
         self.degraded = True
@@ -157,7 +191,7 @@ class AttitudeEKF:
         self.skipped = 0
 
     @classmethod
-    def from_config(cls, cfg, fast: bool | None = None) -> "AttitudeEKF":
+    def from_config(cls, cfg: Config, fast: bool | None = None) -> AttitudeEKF:
         """fast: None follows cfg.estimator.filter ("lean" is fast)."""
         e = cfg.estimator
         if fast is None:
@@ -166,7 +200,7 @@ class AttitudeEKF:
                    e.initial_angle_std_rad, e.initial_rate_std_rps, fast=fast)
 
     @property
-    def kf(self):
+    def kf(self) -> _FilterpyEKF:
         """filterpy's ExtendedKalmanFilter holding x, P, F, Q, R, B (built on first read)."""
         k = self._kf
         if isinstance(k, _LeanState):
@@ -177,11 +211,11 @@ class AttitudeEKF:
         return k
 
     @kf.setter
-    def kf(self, value) -> None:
+    def kf(self, value: _FilterpyEKF) -> None:
         self._kf = value
 
     # ------------------------------------------------------------------ state
-    def initialize(self, q0, qdot0=None, t_s: float = 0.0) -> None:
+    def initialize(self, q0: ArrayLike, qdot0: ArrayLike | None = None, t_s: float = 0.0) -> None:
         x = np.zeros(6)
         x[:3] = np.asarray(q0, dtype=float)
         if qdot0 is not None:
@@ -221,7 +255,7 @@ class AttitudeEKF:
                                [q12, z, z, q22, z, z], [z, q12, z, z, q22, z], [z, z, q12, z, z, q22]])
         self._dt_cached = dt
 
-    def predict(self, tau_body, dt: float) -> None:
+    def predict(self, tau_body: Vector, dt: float) -> None:
         """Propagate by dt seconds under the commanded body torque (N·m). Bad dt: nothing."""
         dt = float(dt)
         if not (math.isfinite(dt) and dt > 0.0):
@@ -248,7 +282,8 @@ class AttitudeEKF:
         else:
             # a = W_η⁻¹ J⁻¹ τ: the commanded Euler acceleration (singular only at θ = ±90°)
             kf.B = _input_matrix(float(x[0]), float(x[1]), self._Jinv_rows, dt)
-            kf.predict(u=np.array(tau))
+            # not fast: _kf is filterpy's filter (built so in __init__)
+            cast("_FilterpyEKF", kf).predict(u=np.array(tau))
         if not self._finite():
             kf.x, kf.P = x_before, P_before      # overflow: keep the last good state
             return
@@ -268,7 +303,7 @@ class AttitudeEKF:
     # --------------------------------------------------------------- update
     def update(self, sample: ImuSample) -> AttitudeEstimate:
         """Measurement update from one IMU sample; returns the estimate after it."""
-        eu = None
+        eu: list[float] | None = None
         try:
             ok = sample.usable and self.initialized
             if ok:
@@ -291,11 +326,12 @@ class AttitudeEKF:
             return self.estimate
         x_before, P_before = self._kf.x, self._kf.P
         if not self.fast:
+            ekf = cast("_FilterpyEKF", self._kf)      # not fast: filterpy's filter (see __init__)
             if eu is not None:
-                self._kf.update(np.array(eu + gyro), _H_full, _h_full, R=self._R_full,
-                               residual=_residual_full)
+                ekf.update(np.array(eu + gyro), _H_full, _h_full, R=self._R_full,
+                           residual=_residual_full)
             else:
-                self._kf.update(np.array(gyro), _H_rates, _h_rates, R=self._R_rates)
+                ekf.update(np.array(gyro), _H_rates, _h_rates, R=self._R_rates)
         else:
             if eu is not None:
                 self._fast_full(eu, gyro)
@@ -315,7 +351,7 @@ class AttitudeEKF:
         self.degraded = False
         return self.estimate
 
-    def _fast_full(self, zq, zw) -> None:
+    def _fast_full(self, zq: Sequence[float], zw: Sequence[float]) -> None:
         """Angles and rates in one batch: the EKF update of filterpy, without its copies."""
         kf = self._kf
         x = kf.x
@@ -326,22 +362,22 @@ class AttitudeEKF:
                       zw[0] - h[0], zw[1] - h[1], zw[2] - h[2]])
         self._gain_step(H, y, self._R_full)
 
-    def _fast_rates(self, zw) -> None:
+    def _fast_rates(self, zw: Sequence[float]) -> None:
         """Rate-only update (raw-gyro IMU)."""
         h, Hw = _rate_model(self._kf.x.tolist())
         y = np.array([zw[0] - h[0], zw[1] - h[1], zw[2] - h[2]])
         self._gain_step(np.array(Hw), y, self._R_rates)
 
-    def _gain_step(self, H, y, R) -> None:
+    def _gain_step(self, H: FloatArray, y: FloatArray, R: FloatArray) -> None:
         kf = self._kf
         P = kf.P
         PHt = P @ H.T
         S = H @ PHt + R
         if len(y) == 3:                    # rate-only: cofactors on floats beat a numpy call
-            Si = inv3(S.tolist())
-            if Si is None:                 # cannot happen for P >= 0, R > 0
+            Si_rows = inv3(S.tolist())
+            if Si_rows is None:            # cannot happen for P >= 0, R > 0
                 return
-            Si = np.array(Si)
+            Si: NDArray[np.floating[Any]] = np.array(Si_rows)     # (the type numpy gives inv())
         else:
             try:
                 Si = np.linalg.inv(S)
@@ -357,13 +393,13 @@ class AttitudeEKF:
 _EYE_ROWS = ((1.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
 
 
-def _rate_h(f, t, p, qt, qs):
+def _rate_h(f: float, t: float, p: float, qt: float, qs: float) -> _Row3:
     """h(x) = W_η(q) q̇ (eq. 20-21) on floats."""
     sf, cf, st, ct = math.sin(f), math.cos(f), math.sin(t), math.cos(t)
     return (p - st * qs, cf * qt + sf * ct * qs, -sf * qt + cf * ct * qs)
 
 
-def _rate_model(xl):
+def _rate_model(xl: Sequence[float]) -> tuple[_Row3, tuple[_Row6, _Row6, _Row6]]:
     """h(x) = W_η(q) q̇ (eq. 20-21) and its Jacobian rows [∂/∂φ, ∂/∂θ, 0, W_η], on floats."""
     f, t, _, p, qt, qs = xl
     sf, cf, st, ct = math.sin(f), math.cos(f), math.sin(t), math.cos(t)
@@ -374,7 +410,7 @@ def _rate_model(xl):
     return h, H
 
 
-def _euler_accel(phi, theta, Jinv, tau):
+def _euler_accel(phi: float, theta: float, Jinv: Sequence[Sequence[float]], tau: Sequence[float]) -> _Row3:
     """a = W_η(q)⁻¹ J⁻¹ τ with W_η⁻¹ in closed form (eq. 21 inverted)."""
     w = [Jinv[i][0] * tau[0] + Jinv[i][1] * tau[1] + Jinv[i][2] * tau[2] for i in range(3)]
     sf, cf = math.sin(phi), math.cos(phi)
