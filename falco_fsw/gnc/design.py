@@ -36,7 +36,7 @@ if TYPE_CHECKING:
     ComplexArray = NDArray[np.complex128]
 
 __all__ = ["linearize", "design_report", "loop_margins", "frequency_margins", "discrete_pd_margins",
-           "zoh_second_order", "roll_gain_eq48"]
+           "zoh_second_order", "roll_gain_eq48", "Linearization", "Margins", "DesignReport"]
 
 GRID_W_MIN = 1e-4          # rad/s, frequency grid for the margins
 GRID_W_MAX = 1e5
