@@ -60,8 +60,8 @@ class ValveCurve:
                 return self._duty_small(thrust_n)
             except TypeError:                  # nested: the general path below
                 pass
-        t = np.asarray(thrust_n, dtype=float)
-        duty = np.interp(t, self._fwd_thrust, self._fwd_duty)
+        t: FloatArray = np.asarray(thrust_n, dtype=float)
+        duty: FloatArray = np.interp(t, self._fwd_thrust, self._fwd_duty)
         duty = np.where(t > 0.0, duty, 0.0)           # NaN compares False: shut
         return np.rint(duty).astype(np.int32)
 
