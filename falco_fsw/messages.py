@@ -7,9 +7,18 @@ the centre of mass to the nose), SI units.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import TYPE_CHECKING, Optional, TypeAlias
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+# The array types of the annotations (flight/, drivers/, sim/, app/). Written as strings,
+# so that numpy.typing is imported by the type checker only, never at run time (every
+# module of ours has ``from __future__ import annotations``: annotations stay strings).
+FloatArray: TypeAlias = "NDArray[np.float64]"
+IntArray: TypeAlias = "NDArray[np.int32]"
 
 # ImuSample.flags bits
 IMU_STALE = 1 << 0        # no fresh reading this cycle; the values are the last good ones
@@ -21,9 +30,9 @@ IMU_UNCALIBRATED = 1 << 3  # a fusing chip reports its calibration incomplete
 @dataclass(slots=True)
 class ImuSample:
     t_s: float                           # time stamp of the reading, s, on the loop's clock
-    gyro_rps: np.ndarray                 # body rates ω (x, y, z), rad/s
-    accel_mps2: np.ndarray               # specific force (x, y, z), m/s²
-    euler_rad: Optional[np.ndarray]      # (φ, θ, ψ) from a fusing chip, else None
+    gyro_rps: FloatArray                 # body rates ω (x, y, z), rad/s
+    accel_mps2: FloatArray               # specific force (x, y, z), m/s²
+    euler_rad: Optional[FloatArray]      # (φ, θ, ψ) from a fusing chip, else None
     flags: int = 0
 
     @property
@@ -38,16 +47,16 @@ class ImuSample:
 @dataclass(slots=True)
 class AttitudeEstimate:
     t_s: float
-    q: np.ndarray                        # (φ, θ, ψ), rad; φ wrapped to (−π, π]
-    qdot: np.ndarray                     # (φ̇, θ̇, ψ̇), rad/s
-    omega_body: np.ndarray               # body rates ω = W_η(q) q̇, eq. (20), rad/s
+    q: FloatArray                        # (φ, θ, ψ), rad; φ wrapped to (−π, π]
+    qdot: FloatArray                     # (φ̇, θ̇, ψ̇), rad/s
+    omega_body: FloatArray               # body rates ω = W_η(q) q̇, eq. (20), rad/s
     degraded: bool = False
 
 
 @dataclass(slots=True)
 class ControlOutput:
     """One cycle's demand and its allocation, as the log and the plots want it."""
-    tau_demand_nm: np.ndarray            # (τx, τy, τz) from the controllers
-    thrust_n: np.ndarray                 # per-nozzle thrust from the allocator
-    duty_counts: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=np.int32))
+    tau_demand_nm: FloatArray            # (τx, τy, τz) from the controllers
+    thrust_n: FloatArray                 # per-nozzle thrust from the allocator
+    duty_counts: IntArray = field(default_factory=lambda: np.zeros(4, dtype=np.int32))
     flags: int = 0
