@@ -12,7 +12,7 @@ __all__ = ["MonotonicClock"]
 
 
 class MonotonicClock:
-    def __init__(self, spin_s: float = 0.0):
+    def __init__(self, spin_s: float = 0.0) -> None:
         # spin_s: the last part of a wait is busy-polled, for sub-scheduler-tick jitter
         # on a loaded host (0 = plain sleep).
         self.spin_s = float(spin_s)

@@ -16,13 +16,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
 
 from falco_fsw.flight.ports import ImuPort, ValvePort
 from falco_fsw.gnc.allocation import AllocStatus
-from falco_fsw.messages import AttitudeEstimate, ImuSample
+from falco_fsw.messages import AttitudeEstimate, FloatArray, ImuSample, IntArray
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
+    from falco_fsw.gnc.allocation import ThrustAllocator
+    from falco_fsw.gnc.control import AttitudeController
+    from falco_fsw.gnc.estimator import AttitudeEKF
+    from falco_fsw.gnc.valve_curve import ValveCurve
 
 __all__ = ["ControlCycle", "CycleRecord",
            "CYC_IMU_UNUSABLE", "CYC_NO_ESTIMATE", "CYC_ESTIMATE_INVALID", "CYC_DEMAND_INVALID",
@@ -41,12 +48,12 @@ CYC_BAD_MASK = (CYC_ESTIMATE_INVALID | CYC_DEMAND_INVALID | CYC_ALLOC_INVALID | 
 @dataclass(slots=True)
 class CycleRecord:
     t_s: float
-    q: np.ndarray                 # estimate (φ, θ, ψ), rad
-    qdot: np.ndarray              # estimate (φ̇, θ̇, ψ̇), rad/s
-    omega: np.ndarray             # estimate of body rates, rad/s
-    tau_demand: np.ndarray        # controllers' demand (τx, τy, τz), N·m
-    thrust_n: np.ndarray          # allocated thrust per nozzle, N
-    duty_counts: np.ndarray       # sent to the valves
+    q: FloatArray                 # estimate (φ, θ, ψ), rad
+    qdot: FloatArray              # estimate (φ̇, θ̇, ψ̇), rad/s
+    omega: FloatArray             # estimate of body rates, rad/s
+    tau_demand: FloatArray        # controllers' demand (τx, τy, τz), N·m
+    thrust_n: FloatArray          # allocated thrust per nozzle, N
+    duty_counts: IntArray         # sent to the valves
     valves_open: bool             # the valve port's decision at the start of the cycle
     imu_flags: int
     flags: int
@@ -63,7 +70,7 @@ _ndarray = np.ndarray
 _isfinite = math.isfinite
 
 
-def _finite3(a) -> bool:
+def _finite3(a: FloatArray | Sequence[float] | None) -> bool:
     if a is None:
         return False
     if type(a) is _ndarray:
@@ -71,7 +78,7 @@ def _finite3(a) -> bool:
     return _isfinite(a[0]) and _isfinite(a[1]) and _isfinite(a[2])
 
 
-def _all_finite(a) -> bool:
+def _all_finite(a: FloatArray) -> bool:
     """np.all(np.isfinite(a)), on floats for the allocator's 1-D float array."""
     if type(a) is _ndarray and a.ndim == 1 and a.dtype.char == "d":
         for v in a.tolist():
@@ -82,8 +89,8 @@ def _all_finite(a) -> bool:
 
 
 class ControlCycle:
-    def __init__(self, cfg: Any, imu: ImuPort, valves: ValvePort, *, estimator: Any, controller: Any,
-                 allocator: Any, valve_curve: Any):
+    def __init__(self, cfg: Config, imu: ImuPort, valves: ValvePort, *, estimator: AttitudeEKF,
+                 controller: AttitudeController, allocator: ThrustAllocator, valve_curve: ValveCurve) -> None:
         self.cfg = cfg
         self.imu = imu
         self.valves = valves
@@ -95,7 +102,7 @@ class ControlCycle:
         self.n = len(cfg.rcs.nozzles)
         self._was_enabled = False
         self._initialized = False
-        self._t_last = None
+        self._t_last: Optional[float] = None
         self._zero3 = np.zeros(3)
         self._zeros_n = np.zeros(self.n)
         self._zero_duty = np.zeros(self.n, dtype=np.int32)

@@ -11,26 +11,34 @@ last line) is counted and ``safe()`` — the valves shut — is called.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Optional, Protocol
+from typing import TYPE_CHECKING, Callable, Generic, Optional, Protocol, TypeVar
 
 from falco_fsw.flight.ports import Clock
 
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
+
 __all__ = ["Executive", "Steppable"]
 
+R = TypeVar("R")                        # what one cycle returns (flight/cycle.CycleRecord)
+R_co = TypeVar("R_co", covariant=True)
 
-class Steppable(Protocol):
-    def step(self, t_s: float) -> Any: ...
+
+class Steppable(Protocol[R_co]):
+    def step(self, t_s: float) -> R_co: ...
 
 
 def _nothing() -> None:
     return None
 
 
-class Executive:
-    def __init__(self, clock: Clock, period_s: float, cycle: Steppable, *,
+class Executive(Generic[R]):
+    """``after_cycle`` is handed what the cycle's ``step`` returned."""
+
+    def __init__(self, clock: Clock, period_s: float, cycle: Steppable[R], *,
                  before_cycle: Optional[Callable[[float], None]] = None,
-                 after_cycle: Optional[Callable[[Any], None]] = None,
-                 safe: Callable[[], None] = _nothing):
+                 after_cycle: Optional[Callable[[R], None]] = None,
+                 safe: Callable[[], None] = _nothing) -> None:
         if not (period_s > 0.0 and math.isfinite(period_s)):
             raise ValueError(f"period_s must be a positive finite number of seconds, got {period_s!r}")
         self.clock = clock
@@ -49,8 +57,12 @@ class Executive:
         self._stop = False
 
     @classmethod
-    def from_config(cls, cfg: Any, clock: Clock, cycle: Steppable, **kw: Any) -> "Executive":
-        return cls(clock, 1.0 / cfg.control.rate_hz, cycle, **kw)
+    def from_config(cls, cfg: Config, clock: Clock, cycle: Steppable[R], *,
+                    before_cycle: Optional[Callable[[float], None]] = None,
+                    after_cycle: Optional[Callable[[R], None]] = None,
+                    safe: Callable[[], None] = _nothing) -> Executive[R]:
+        return cls(clock, 1.0 / cfg.control.rate_hz, cycle, before_cycle=before_cycle,
+                   after_cycle=after_cycle, safe=safe)
 
     def stop(self) -> None:
         self._stop = True
@@ -83,6 +95,7 @@ class Executive:
                 except Exception:
                     self.hook_faults += 1
                     self._safe()
+            rec: Optional[R]
             try:
                 rec = self.cycle.step(deadline)
             except Exception:

@@ -16,11 +16,9 @@ implementation to its protocol (``make test`` runs mypy on flight/, gnc/ and app
 """
 from __future__ import annotations
 
-from typing import Optional, Protocol, runtime_checkable
+from typing import Optional, Protocol, Sequence, runtime_checkable
 
-import numpy as np
-
-from falco_fsw.messages import ImuSample
+from falco_fsw.messages import ImuSample, IntArray
 
 __all__ = ["ImuPort", "ValvePort", "ValveLinkPort", "Clock"]
 
@@ -45,7 +43,7 @@ class ValvePort(Protocol):
         """The valves may open this cycle (the controllers run only then)."""
         ...
 
-    def command(self, duty_counts: np.ndarray) -> None:
+    def command(self, duty_counts: IntArray) -> None:
         """PWM duties 0..pwm_max_counts, one per valve, in nozzle order."""
         ...
 
@@ -61,7 +59,7 @@ class ValveLinkPort(Protocol):
 
     arm_refusal: Optional[str]
 
-    def command(self, duty_counts: np.ndarray) -> None: ...
+    def command(self, duty_counts: IntArray) -> None: ...
 
     def shut(self) -> None: ...
 
@@ -69,7 +67,9 @@ class ValveLinkPort(Protocol):
 
     def disarm(self) -> int: ...
 
-    def poll(self) -> list: ...
+    def poll(self) -> Sequence[object]:
+        """Read what has arrived (never waits); the messages decoded from it."""
+        ...
 
     @property
     def armed(self) -> bool: ...
