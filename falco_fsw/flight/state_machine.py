@@ -30,7 +30,26 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
+
+if TYPE_CHECKING:
+    from typing import TypedDict, Unpack
+
+    from falco_fsw.config import Config
+
+    class StateChanges(TypedDict, total=False):
+        """The fields of a State that a step changes (mode, since_s and reason are the
+        transition's own): the ``common`` and ``extra`` of the functions below."""
+        liftoff_s: float
+        counter: int
+        mark_s: float
+        gas_counter: int
+        overrun_streak: int
+        last_overruns: int
+        faults: int
+        bad_inputs: int
+        rearm_needed: bool
+        thrust_seen: bool
 
 __all__ = ["Mode", "Inputs", "State", "Event", "Rules", "step", "forced", "FlightStateMachine",
            "FAULT_IMU", "FAULT_LINK", "FAULT_ESTIMATOR", "FAULT_OVERRUN", "describe_faults",
@@ -139,7 +158,7 @@ class Rules:
     landed_samples: int
 
     @classmethod
-    def from_config(cls, cfg) -> "Rules":
+    def from_config(cls, cfg: Config) -> "Rules":
         f = cfg.flight
         return cls(
             liftoff_source=f.liftoff_source, liftoff_accel_mps2=f.liftoff_accel_mps2,
@@ -154,7 +173,7 @@ class Rules:
             landed_rate_rps=math.radians(f.landed_rate_dps), landed_samples=f.landed_samples)
 
 
-_NO_EVENTS: tuple = ()
+_NO_EVENTS: tuple[Event, ...] = ()
 
 
 def _faults(state: State, x: Inputs, rules: Rules) -> tuple[int, int, int]:
@@ -188,7 +207,7 @@ def step(state: State, x: Inputs, rules: Rules) -> tuple[State, tuple[Event, ...
     if faults != state.faults:
         events = _fault_events(t, mode, state.faults, faults)
 
-    common = {}
+    common: StateChanges = {}
     if streak != state.overrun_streak or seen != state.last_overruns:
         common["overrun_streak"] = streak
         common["last_overruns"] = seen
@@ -293,7 +312,8 @@ def step(state: State, x: Inputs, rules: Rules) -> tuple[State, tuple[Event, ...
     return _replace(state, **common), events        # LANDED: terminal
 
 
-def _pad(state: State, x: Inputs, rules: Rules, accel_ok: bool, events, common):
+def _pad(state: State, x: Inputs, rules: Rules, accel_ok: bool, events: tuple[Event, ...],
+         common: StateChanges) -> tuple[State, tuple[Event, ...]]:
     t = x.t_s
     src = rules.liftoff_source
     accel_met = False
@@ -325,8 +345,9 @@ def _pad(state: State, x: Inputs, rules: Rules, accel_ok: bool, events, common):
     return _replace(state, **common), events
 
 
-def _to(state: State, mode: Mode, t: float, cause: str, events, common, **extra):
-    fields = {"overrun_streak": state.overrun_streak, "last_overruns": state.last_overruns,
+def _to(state: State, mode: Mode, t: float, cause: str, events: tuple[Event, ...], common: StateChanges,
+        **extra: Unpack[StateChanges]) -> tuple[State, tuple[Event, ...]]:
+    fields: StateChanges = {"overrun_streak": state.overrun_streak, "last_overruns": state.last_overruns,
               "faults": state.faults, "bad_inputs": state.bad_inputs, "liftoff_s": state.liftoff_s}
     fields.update(common)
     fields.update(extra)
@@ -337,7 +358,7 @@ def _to(state: State, mode: Mode, t: float, cause: str, events, common, **extra)
     return new, events + (Event(t, "transition", state.mode, mode, cause),)
 
 
-def forced(state: State, t_s: float, mode: Mode, cause: str, **extra) -> tuple[State, Event]:
+def forced(state: State, t_s: float, mode: Mode, cause: str, **extra: Unpack[StateChanges]) -> tuple[State, Event]:
     """A transition decided outside ``step`` (the executive's: an exception in its glue,
     the end of a flight), made as ``step`` makes its own: counters kept, the event with
     its cause. ``extra``: fields to set (liftoff_s, rearm_needed)."""
@@ -345,7 +366,7 @@ def forced(state: State, t_s: float, mode: Mode, cause: str, **extra) -> tuple[S
     return new, events[-1]
 
 
-def _replace(state: State, **changes) -> State:
+def _replace(state: State, **changes: Unpack[StateChanges]) -> State:
     if not changes:
         return state
     values = {name: getattr(state, name) for name in State.__slots__}
@@ -354,7 +375,7 @@ def _replace(state: State, **changes) -> State:
 
 
 def _fault_events(t: float, mode: Mode, old: int, new: int) -> tuple[Event, ...]:
-    out = []
+    out: list[Event] = []
     if new & ~old:
         out.append(Event(t, "fault", mode, mode, describe_faults(new & ~old)))
     if old & ~new:
@@ -370,7 +391,7 @@ class FlightStateMachine:
         self.state = state if state is not None else State()
 
     @classmethod
-    def from_config(cls, cfg) -> "FlightStateMachine":
+    def from_config(cls, cfg: Config) -> "FlightStateMachine":
         return cls(Rules.from_config(cfg))
 
     def update(self, inputs: Inputs) -> tuple[Event, ...]:
