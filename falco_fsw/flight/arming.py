@@ -23,7 +23,10 @@ import math
 import os
 import socket
 from dataclasses import dataclass
-from typing import Callable, Optional, Protocol
+from typing import TYPE_CHECKING, Callable, Optional, Protocol
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
 
 __all__ = ["ArmPhase", "ArmHealth", "ArmDecision", "Arming", "config_problems", "ArmLink",
            "ControlSocket", "KeySwitch", "ScriptedSwitch", "send_control"]
@@ -87,10 +90,10 @@ class ArmDecision:
         return f"t={self.t_s:.3f} s {verb}: {self.reason}"
 
 
-def config_problems(cfg) -> list[str]:
+def config_problems(cfg: Config) -> list[str]:
     """Pre-flight checks on a configuration that loaded (loading already checked types
     and ranges): the consistency a flight depends on."""
-    out = []
+    out: list[str] = []
     curve = cfg.rcs.valve_curve
     if curve.thrust_n[-1] + 1e-9 < cfg.rcs.max_thrust_n:
         out.append(f"rcs.max_thrust_n ({cfg.rcs.max_thrust_n} N) above the valve curve's maximum "
@@ -197,7 +200,7 @@ class Arming:
             self._decide(t_s, False, "disarmed: the MSP430 reported itself armed without an arming of ours "
                          "(a start-up disarm lost, or another process on its UART)")
 
-    def _decide(self, t_s, accepted, reason) -> ArmDecision:
+    def _decide(self, t_s: float, accepted: bool, reason: str) -> ArmDecision:
         d = ArmDecision(t_s, accepted, self.phase, reason)
         self.reason = reason
         self.decisions.append(d)

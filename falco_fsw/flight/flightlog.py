@@ -50,9 +50,15 @@ import time
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Optional
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Optional, Sequence, TypeAlias
 
 import numpy as np
+
+from falco_fsw.messages import FloatArray, ImuSample
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
+    from falco_fsw.flight.cycle import CycleRecord
 
 __all__ = ["LogError", "FlightLogWriter", "FlightLogData", "Recovery", "read", "cycle_fields",
            "MAGIC", "REC_EVENT", "REC_END", "REC_STREAM0", "free_bytes", "SUFFIX"]
@@ -63,6 +69,8 @@ SUFFIX = ".flog"
 _SYNC = b"\xfa\x1c"
 _REC_HEAD = struct.Struct("<2sHB")       # marker, payload length, type
 _CRC = struct.Struct("<I")
+# A JSON object as the header, an event and the closing record hold it (json.loads: any value).
+JsonDict: TypeAlias = "dict[str, Any]"
 _U32 = struct.Struct("<I")
 REC_EVENT = 0x01
 REC_END = 0x02
@@ -87,12 +95,12 @@ def free_bytes(path: str | Path) -> int:
 class CycleView:
     """What one row of the ``cycle`` stream is made of; the mission fills one in place
     each cycle. ``sample`` is the IMU sample the cycle used (None before the first)."""
-    rec: Any = None                  # flight/cycle.CycleRecord
-    sample: Any = None               # messages.ImuSample
+    rec: CycleRecord = None  # type: ignore[assignment]  # the mission sets it before every row
+    sample: Optional[ImuSample] = None
     cycle: int = 0
     mode: int = 0
     estimator_ok: bool = False
-    applied: Optional[tuple] = None  # duties the MSP430 reports, None when unknown
+    applied: Optional[tuple[int, ...]] = None  # duties the MSP430 reports, None when unknown
     tilt_rad: float = math.nan
     supply_pressure_pa: float = math.nan
     link_up: bool = False
@@ -106,18 +114,27 @@ class CycleView:
 
 _NAN3 = (math.nan, math.nan, math.nan)
 
+# A column group's getter: the view -> the group's values; a per-valve group's: (view, n) -> n values.
+_Getter: TypeAlias = "Callable[[CycleView], Sequence[float]]"
+_ValveGetter: TypeAlias = "Callable[[CycleView, int], Sequence[float]]"
+_Column: TypeAlias = "tuple[tuple[str, ...], str, Callable[..., Sequence[float]]]"
 
-def _imu3(attr: str):
-    def get(v: CycleView):
+
+def _col(names: tuple[str, ...], unit: str, get: _Getter) -> _Column:
+    return names, unit, get
+
+
+def _imu3(attr: str) -> _Getter:
+    def get(v: CycleView) -> Sequence[float]:
         s = v.sample
-        a = None if s is None else getattr(s, attr)
+        a: Optional[FloatArray] = None if s is None else getattr(s, attr)
         return _NAN3 if a is None else a.tolist()
     return get
 
 
-def _per_valve(get):
+def _per_valve(get: Callable[[CycleView], Optional[Sequence[float]]]) -> _ValveGetter:
     """A per-valve group: the getter's n values, or n NaN when it has none."""
-    def rows(v: CycleView, n: int):
+    def rows(v: CycleView, n: int) -> Sequence[float]:
         vals = get(v)
         return vals if vals is not None and len(vals) == n else [math.nan] * n
     return rows
@@ -127,32 +144,33 @@ def _per_valve(get):
 # (name, unit, getter). A name with "{i}" is one column per valve (1-based); its
 # getter takes (view, n) and returns n values; the others take the view and return
 # the group's values. ``cycle_fields`` and ``cycle_row`` are both read off this table.
-CYCLE_COLUMNS: tuple = (
-    (("t_s",), "s", lambda v: (v.rec.t_s,)),
-    (("cycle",), "count", lambda v: (v.cycle,)),
-    (("mode",), "flight/state_machine.Mode", lambda v: (v.mode,)),
-    (("imu_t_s",), "s", lambda v: (math.nan if v.sample is None else v.sample.t_s,)),
-    (("gyro_x_rps", "gyro_y_rps", "gyro_z_rps"), "rad/s", _imu3("gyro_rps")),
-    (("accel_x_mps2", "accel_y_mps2", "accel_z_mps2"), "m/s²", _imu3("accel_mps2")),
-    (("imu_roll_rad", "imu_pitch_rad", "imu_yaw_rad"), "rad", _imu3("euler_rad")),
-    (("imu_flags",), "messages.IMU_* bits", lambda v: (math.nan if v.sample is None else v.sample.flags,)),
-    (("est_roll_rad", "est_pitch_rad", "est_yaw_rad"), "rad", lambda v: v.rec.q.tolist()),
-    (("est_roll_rate_rps", "est_pitch_rate_rps", "est_yaw_rate_rps"), "rad/s", lambda v: v.rec.qdot.tolist()),
-    (("est_degraded",), "0/1", lambda v: (0.0 if v.estimator_ok else 1.0,)),
-    (("tau_x_nm", "tau_y_nm", "tau_z_nm"), "N·m", lambda v: v.rec.tau_demand.tolist()),
+# ``_col`` and ``_per_valve`` give each getter its type (the entry is the plain tuple).
+CYCLE_COLUMNS: tuple[_Column, ...] = (
+    _col(("t_s",), "s", lambda v: (v.rec.t_s,)),
+    _col(("cycle",), "count", lambda v: (v.cycle,)),
+    _col(("mode",), "flight/state_machine.Mode", lambda v: (v.mode,)),
+    _col(("imu_t_s",), "s", lambda v: (math.nan if v.sample is None else v.sample.t_s,)),
+    _col(("gyro_x_rps", "gyro_y_rps", "gyro_z_rps"), "rad/s", _imu3("gyro_rps")),
+    _col(("accel_x_mps2", "accel_y_mps2", "accel_z_mps2"), "m/s²", _imu3("accel_mps2")),
+    _col(("imu_roll_rad", "imu_pitch_rad", "imu_yaw_rad"), "rad", _imu3("euler_rad")),
+    _col(("imu_flags",), "messages.IMU_* bits", lambda v: (math.nan if v.sample is None else v.sample.flags,)),
+    _col(("est_roll_rad", "est_pitch_rad", "est_yaw_rad"), "rad", lambda v: v.rec.q.tolist()),
+    _col(("est_roll_rate_rps", "est_pitch_rate_rps", "est_yaw_rate_rps"), "rad/s", lambda v: v.rec.qdot.tolist()),
+    _col(("est_degraded",), "0/1", lambda v: (0.0 if v.estimator_ok else 1.0,)),
+    _col(("tau_x_nm", "tau_y_nm", "tau_z_nm"), "N·m", lambda v: v.rec.tau_demand.tolist()),
     (("thrust{i}_n",), "N", _per_valve(lambda v: v.rec.thrust_n.tolist())),
     (("duty_cmd{i}_counts",), "PWM counts", _per_valve(lambda v: v.rec.duty_counts.tolist())),
     (("duty_applied{i}_counts",), "PWM counts", _per_valve(lambda v: v.applied if v.link_up else None)),
-    (("cycle_flags",), "flight/cycle.CYC_* bits", lambda v: (v.rec.flags,)),
-    (("tilt_rad",), "rad", lambda v: (v.tilt_rad,)),
-    (("supply_pressure_pa",), "Pa gauge", lambda v: (v.supply_pressure_pa,)),
-    (("link_up",), "0/1", lambda v: (1.0 if v.link_up else 0.0,)),
-    (("sw_armed",), "0/1", lambda v: (1.0 if v.sw_armed else 0.0,)),
-    (("hw_armed",), "0/1", lambda v: (1.0 if v.hw_armed else 0.0,)),
-    (("valves_open",), "0/1 (flight/valves decision)", lambda v: (1.0 if v.valves_open else 0.0,)),
-    (("late_s",), "s", lambda v: (v.late_s,)),
-    (("compute_s",), "s", lambda v: (v.compute_s,)),
-    (("overruns",), "count", lambda v: (v.overruns,)),
+    _col(("cycle_flags",), "flight/cycle.CYC_* bits", lambda v: (v.rec.flags,)),
+    _col(("tilt_rad",), "rad", lambda v: (v.tilt_rad,)),
+    _col(("supply_pressure_pa",), "Pa gauge", lambda v: (v.supply_pressure_pa,)),
+    _col(("link_up",), "0/1", lambda v: (1.0 if v.link_up else 0.0,)),
+    _col(("sw_armed",), "0/1", lambda v: (1.0 if v.sw_armed else 0.0,)),
+    _col(("hw_armed",), "0/1", lambda v: (1.0 if v.hw_armed else 0.0,)),
+    _col(("valves_open",), "0/1 (flight/valves decision)", lambda v: (1.0 if v.valves_open else 0.0,)),
+    _col(("late_s",), "s", lambda v: (v.late_s,)),
+    _col(("compute_s",), "s", lambda v: (v.compute_s,)),
+    _col(("overruns",), "count", lambda v: (v.overruns,)),
 )
 
 # Columns renamed since logs were first written: the reader gives old logs today's names.
@@ -160,7 +178,7 @@ CYCLE_COLUMNS: tuple = (
 LEGACY_NAMES = {"alloc_flags": "cycle_flags"}
 
 
-def _per_valve_group(names: tuple) -> bool:
+def _per_valve_group(names: tuple[str, ...]) -> bool:
     return len(names) == 1 and "{i}" in names[0]
 
 
@@ -186,7 +204,7 @@ def cycle_units(n_valves: int) -> dict[str, str]:
     return out
 
 
-def cycle_row(view: CycleView, n_valves: int, row: Optional[list] = None) -> list:
+def cycle_row(view: CycleView, n_valves: int, row: Optional[list[float]] = None) -> list[float]:
     """One row of the ``cycle`` stream from the table (``row`` is reused when given)."""
     if row is None:
         row = []
@@ -221,9 +239,9 @@ def _record(rtype: int, payload: bytes) -> bytes:
 class FlightLogWriter:
     """Append-only writer; ``write``/``event`` are safe to call from the loop (never block, never raise)."""
 
-    def __init__(self, path: str | Path, streams: dict[str, list[str]], *, config: Any = None,
-                 meta: Optional[dict] = None, max_bytes: int = 64 << 20, sync_interval_s: float = 0.25,
-                 queue_records: int = 4096):
+    def __init__(self, path: str | Path, streams: dict[str, list[str]], *, config: Optional[Config] = None,
+                 meta: Optional[Mapping[str, object]] = None, max_bytes: int = 64 << 20,
+                 sync_interval_s: float = 0.25, queue_records: int = 4096) -> None:
         if not 0 < sync_interval_s <= 0.5:
             raise ValueError(f"sync_interval_s {sync_interval_s!r}: expected 0 < s <= 0.5")
         self.path = Path(path)
@@ -231,7 +249,7 @@ class FlightLogWriter:
         self.sync_interval_s = float(sync_interval_s)
         self.queue_limit = int(queue_records)
         self.stream_names = list(streams)
-        self._structs = []
+        self._structs: list[struct.Struct] = []
         for name, cols in streams.items():
             if not cols or 8 * len(cols) > _MAX_PAYLOAD:
                 raise ValueError(f"stream {name!r}: 1..{_MAX_PAYLOAD // 8} columns, got {len(cols)}")
@@ -251,7 +269,7 @@ class FlightLogWriter:
         except OSError as exc:
             raise LogError(f"cannot create flight log {self.path}: {exc.strerror}") from None
         self._f = os.fdopen(fd, "wb", buffering=0)
-        self.stats = {"rows": 0, "events": 0, "dropped_queue": 0, "dropped_cap": 0, "bad_rows": 0,
+        self.stats: dict[str, int | float] = {"rows": 0, "events": 0, "dropped_queue": 0, "dropped_cap": 0, "bad_rows": 0,
                       "write_errors": 0, "lost_records": 0, "syncs": 0, "last_sync_monotonic": time.monotonic()}
         self.failure: Optional[str] = None      # why the log stopped being written, once it did
         self.failed_at_monotonic: Optional[float] = None
@@ -287,7 +305,7 @@ class FlightLogWriter:
 
     @classmethod
     def open_new(cls, directory: str | Path, streams: dict[str, list[str]], *, min_free_bytes: int = 0,
-                 prefix: str = "flight", **kw) -> "FlightLogWriter":
+                 prefix: str = "flight", **kw: Any) -> "FlightLogWriter":
         """A new numbered file in ``directory``; refuses when the disk is nearly full. The
         closing reserve a killed writer left behind is given back first."""
         d = _log_directory(directory, min_free_bytes)
@@ -309,7 +327,7 @@ class FlightLogWriter:
 
     @classmethod
     def open_path(cls, path: str | Path, streams: dict[str, list[str]], *, min_free_bytes: int = 0,
-                  **kw) -> "FlightLogWriter":
+                  **kw: Any) -> "FlightLogWriter":
         """A new file at ``path`` (never appended to: an existing file is refused); the
         same disk checks as ``open_new``."""
         p = Path(path)
@@ -335,11 +353,11 @@ class FlightLogWriter:
         self._q.append(_record(REC_STREAM0 + stream, payload))
         return True
 
-    def event(self, t_s: float, kind: str, sync: bool = True, **data) -> None:
+    def event(self, t_s: float, kind: str, sync: bool = True, **data: object) -> None:
         """An event (state change, fault, arming decision...). ``sync`` forces it to disk now."""
         if self._stop:
             return
-        body = {"t_s": t_s, "kind": kind}
+        body: dict[str, object] = {"t_s": t_s, "kind": kind}
         body.update(data)
         try:
             payload = json.dumps(body, separators=(",", ":"), default=_json_default).encode()[:_MAX_PAYLOAD]
@@ -373,7 +391,7 @@ class FlightLogWriter:
         if not q and not self._sync_req:
             return
         self._sync_req = False
-        chunks = []
+        chunks: list[bytes] = []
         size = self.size
         while q:
             rec = q.popleft()
@@ -427,7 +445,7 @@ class FlightLogWriter:
             self.failure = reason
             self.failed_at_monotonic = time.monotonic()
 
-    def close(self, **summary) -> dict:
+    def close(self, **summary: object) -> dict[str, int | float]:
         """Drain the queue, write the closing record with the final counts, fsync. Idempotent."""
         if self.closed:
             return self.stats
@@ -442,7 +460,7 @@ class FlightLogWriter:
             self._reserve.unlink()      # its room is the closing record's
         except OSError:
             pass
-        end = {"stats": {k: v for k, v in self.stats.items() if k != "last_sync_monotonic"}}
+        end: dict[str, object] = {"stats": {k: v for k, v in self.stats.items() if k != "last_sync_monotonic"}}
         if self.failure is not None:
             end["log_failure"] = self.failure
         end.update(summary)
@@ -460,10 +478,10 @@ class FlightLogWriter:
         self._f.close()
         return self.stats
 
-    def __enter__(self):
+    def __enter__(self) -> FlightLogWriter:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -496,7 +514,7 @@ def _fsync_dir(d: Path) -> None:
         os.close(fd)
 
 
-def _json_default(o):
+def _json_default(o: object) -> object:
     if isinstance(o, np.ndarray):
         return o.tolist()
     if isinstance(o, (np.integer,)):
@@ -539,17 +557,17 @@ class Recovery:
 @dataclass
 class FlightLogData:
     path: Path
-    header: dict
+    header: JsonDict
     fields: dict[str, list[str]]
-    streams: dict[str, np.ndarray]
-    events: list[dict]
-    end: Optional[dict]
+    streams: dict[str, FloatArray]
+    events: list[JsonDict]
+    end: Optional[JsonDict]
     recovery: Recovery
 
-    def column(self, stream: str, name: str) -> np.ndarray:
+    def column(self, stream: str, name: str) -> FloatArray:
         return self.streams[stream][:, self.fields[stream].index(name)]
 
-    def table(self, stream: str = "cycle") -> dict[str, np.ndarray]:
+    def table(self, stream: str = "cycle") -> dict[str, FloatArray]:
         return {n: self.streams[stream][:, i] for i, n in enumerate(self.fields[stream])}
 
 
@@ -582,11 +600,12 @@ def read(path: str | Path) -> FlightLogData:
     names = list(fields)
     rows: dict[str, list[bytes]] = {k: [] for k in names}
     sizes = [8 * len(fields[k]) for k in names]
-    events, end_rec = [], None
+    events: list[JsonDict] = []
+    end_rec: Optional[JsonDict] = None
     rec = Recovery(file_bytes=len(data))
     pos = end_h + 4
     total = len(data)
-    bad_from = None           # start of a region being skipped
+    bad_from: Optional[int] = None           # start of a region being skipped
     while pos < total:
         ok_len = _valid_record_at(data, pos)
         if ok_len is None:

@@ -12,7 +12,11 @@ import os
 import signal
 import socket
 import time
-from typing import Callable, Optional
+from types import FrameType
+from typing import Any, Callable, Mapping, Optional, Union
+
+# What signal.signal returns and takes: a handler, SIG_DFL / SIG_IGN, or None (not set from Python).
+_Handler = Union[Callable[[int, Optional[FrameType]], Any], int, signal.Handlers, None]
 
 __all__ = ["Notifier", "set_realtime", "lock_memory", "GcGuard", "StopSignals"]
 
@@ -21,7 +25,7 @@ class Notifier:
     """sd_notify over $NOTIFY_SOCKET. Without the variable (not under systemd) every call
     is a no-op, so the same code runs from a shell, in tests and as the service."""
 
-    def __init__(self, environ: Optional[dict] = None):
+    def __init__(self, environ: Optional[Mapping[str, str]] = None) -> None:
         env = os.environ if environ is None else environ
         addr = env.get("NOTIFY_SOCKET", "")
         self.address: Optional[str] = None
@@ -50,7 +54,7 @@ class Notifier:
         return self.sock is not None
 
     def notify(self, *lines: str) -> bool:
-        if self.sock is None:
+        if self.sock is None or self.address is None:
             return False
         try:
             self.sock.sendto("\n".join(lines).encode("utf-8", "replace"), self.address)
@@ -122,7 +126,7 @@ class GcGuard:
     objects have piled up it runs a generation-0 collection there, where its tens of
     µs cost slack, not latency. The loop allocates little, so that is rare."""
 
-    def __init__(self, threshold: int = 700):
+    def __init__(self, threshold: int = 700) -> None:
         self.threshold = threshold
         self.collections = 0
         self._was_enabled = gc.isenabled()
@@ -151,18 +155,18 @@ class StopSignals:
     away) ask the loop to stop; the shutdown (valves shut, MSP430 disarmed, log flushed,
     exit 0) runs in the main thread after the current cycle, never inside the handler."""
 
-    def __init__(self, on_stop: Optional[Callable[[int], None]] = None):
+    def __init__(self, on_stop: Optional[Callable[[int], None]] = None) -> None:
         self.on_stop = on_stop
         self.received: Optional[int] = None
         self.at_monotonic: Optional[float] = None
-        self._old = {}
+        self._old: dict[signal.Signals, _Handler] = {}
 
     def install(self) -> "StopSignals":
         for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
             self._old[sig] = signal.signal(sig, self._handle)
         return self
 
-    def _handle(self, signum, frame) -> None:
+    def _handle(self, signum: int, frame: Optional[FrameType]) -> None:
         if self.received is None:
             self.received = signum
             self.at_monotonic = time.monotonic()
