@@ -57,8 +57,18 @@ import numpy as np
 from falco_fsw.messages import FloatArray, ImuSample
 
 if TYPE_CHECKING:
+    from typing import TypedDict, Unpack
+
     from falco_fsw.config import Config
     from falco_fsw.flight.cycle import CycleRecord
+
+    class WriterOptions(TypedDict, total=False):
+        """The keywords ``open_new`` and ``open_path`` hand on to FlightLogWriter."""
+        config: Optional[Config]
+        meta: Optional[Mapping[str, object]]
+        max_bytes: int
+        sync_interval_s: float
+        queue_records: int
 
 __all__ = ["LogError", "FlightLogWriter", "FlightLogData", "Recovery", "read", "cycle_fields",
            "MAGIC", "REC_EVENT", "REC_END", "REC_STREAM0", "free_bytes", "SUFFIX"]
@@ -269,8 +279,9 @@ class FlightLogWriter:
         except OSError as exc:
             raise LogError(f"cannot create flight log {self.path}: {exc.strerror}") from None
         self._f = os.fdopen(fd, "wb", buffering=0)
-        self.stats: dict[str, int | float] = {"rows": 0, "events": 0, "dropped_queue": 0, "dropped_cap": 0, "bad_rows": 0,
-                      "write_errors": 0, "lost_records": 0, "syncs": 0, "last_sync_monotonic": time.monotonic()}
+        self.stats: dict[str, int | float] = {
+            "rows": 0, "events": 0, "dropped_queue": 0, "dropped_cap": 0, "bad_rows": 0,
+            "write_errors": 0, "lost_records": 0, "syncs": 0, "last_sync_monotonic": time.monotonic()}
         self.failure: Optional[str] = None      # why the log stopped being written, once it did
         self.failed_at_monotonic: Optional[float] = None
         self._reserve = self.path.with_name("." + self.path.name + ".reserve")
@@ -305,7 +316,7 @@ class FlightLogWriter:
 
     @classmethod
     def open_new(cls, directory: str | Path, streams: dict[str, list[str]], *, min_free_bytes: int = 0,
-                 prefix: str = "flight", **kw: Any) -> "FlightLogWriter":
+                 prefix: str = "flight", **kw: Unpack[WriterOptions]) -> "FlightLogWriter":
         """A new numbered file in ``directory``; refuses when the disk is nearly full. The
         closing reserve a killed writer left behind is given back first."""
         d = _log_directory(directory, min_free_bytes)
@@ -327,7 +338,7 @@ class FlightLogWriter:
 
     @classmethod
     def open_path(cls, path: str | Path, streams: dict[str, list[str]], *, min_free_bytes: int = 0,
-                  **kw: Any) -> "FlightLogWriter":
+                  **kw: Unpack[WriterOptions]) -> "FlightLogWriter":
         """A new file at ``path`` (never appended to: an existing file is refused); the
         same disk checks as ``open_new``."""
         p = Path(path)

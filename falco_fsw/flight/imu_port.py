@@ -39,13 +39,18 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
 from falco_fsw.drivers.imu import ImuDriver, Plausibility, PlausibilityLimits
 from falco_fsw.gnc.alignment import Alignment, align, tilt_from_gravity
-from falco_fsw.messages import IMU_DEGRADED, IMU_REJECTED, IMU_STALE, ImuSample
+from falco_fsw.messages import IMU_DEGRADED, IMU_REJECTED, IMU_STALE, FloatArray, ImuSample
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from falco_fsw.config import Imu
 
 __all__ = ["DriverImuPort", "ImuPortCounters"]
 
@@ -60,13 +65,13 @@ class ImuPortCounters:
     retries: int = 0
     stale: int = 0                 # cycles with no reading after the retries
     rejected: int = 0              # cycles whose reading failed the checks
-    rejected_by_reason: dict = field(default_factory=dict)
+    rejected_by_reason: dict[str, int] = field(default_factory=dict)
     degraded_events: int = 0       # times the port went degraded
     consecutive_failures: int = 0
     decode_errors: int = 0
     resume_attempts: int = 0       # re-configurations of a chip that stopped answering sense
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, object]:
         d = dict(self.__dict__)
         d["rejected_by_reason"] = dict(self.rejected_by_reason)
         return d
@@ -77,8 +82,8 @@ class DriverImuPort:
     over a drivers/imu.ImuDriver (read_raw, decode, raw_fault, resume, read_calibration,
     fuses_attitude)."""
 
-    def __init__(self, driver: ImuDriver, imu_cfg: Any, rest_limit_mps2: float,
-                 time_fn: Callable[[], float] = time.perf_counter):
+    def __init__(self, driver: ImuDriver, imu_cfg: Imu, rest_limit_mps2: float,
+                 time_fn: Callable[[], float] = time.perf_counter) -> None:
         self.driver = driver
         self.retry_count = int(imu_cfg.retry_count)
         self.retry_budget_s = float(imu_cfg.retry_budget_s)
@@ -89,7 +94,7 @@ class DriverImuPort:
         self.counters = ImuPortCounters()
         self.degraded = False
         self.last_error: Optional[BaseException] = None
-        self.gyro_bias_rps = np.zeros(3)
+        self.gyro_bias_rps: FloatArray = np.zeros(3)
         self._good_run = 0
         fuses = driver.fuses_attitude
         self._last_good = ImuSample(float("nan"), np.zeros(3), np.zeros(3),
@@ -115,7 +120,7 @@ class DriverImuPort:
     def fuses_attitude(self) -> bool:
         return self.driver.fuses_attitude
 
-    def set_gyro_bias(self, bias_rps) -> None:
+    def set_gyro_bias(self, bias_rps: ArrayLike) -> None:
         """Body-axis gyro bias measured on the pad (gnc.alignment), removed from every rate."""
         b = np.asarray(bias_rps, dtype=float).reshape(3)
         if not np.all(np.isfinite(b)):
@@ -169,7 +174,7 @@ class DriverImuPort:
         s.euler_rad = np.array([0.0, theta, psi])
         s.gyro_rps = s.gyro_rps - g_mean
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, object]:
         d = self.counters.as_dict()
         d["degraded"] = self.degraded
         d["launched"] = self.launched
@@ -254,6 +259,7 @@ class DriverImuPort:
         if raw is None:
             c.stale += 1
             return self._fail(IMU_STALE, t_s)
+        s: Optional[ImuSample]
         try:
             s = self.driver.decode(raw, t_s)
         except Exception as exc:            # a corrupt block must not leave the loop

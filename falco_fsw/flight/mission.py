@@ -21,10 +21,10 @@ the mission goes SAFE with the exception as the reason; nothing leaves the loop.
 from __future__ import annotations
 
 import math
-from typing import Callable, Iterable, Optional, Protocol
+from typing import TYPE_CHECKING, Callable, Iterable, Mapping, Optional, Protocol, Sequence
 
 from falco_fsw.flight import flightlog
-from falco_fsw.flight.arming import ArmHealth, Arming, config_problems
+from falco_fsw.flight.arming import ArmDecision, ArmHealth, Arming, config_problems
 from falco_fsw.flight.cycle import CYC_ESTIMATE_INVALID, CYC_NO_ESTIMATE, ControlCycle, CycleRecord
 from falco_fsw.flight.executive import Executive
 from falco_fsw.flight.flightlog import CycleView, FlightLogWriter, LogError
@@ -34,10 +34,30 @@ from falco_fsw.flight.state_machine import ARMED_MODES, Event, FlightStateMachin
 from falco_fsw.flight.valves import ValveAuthority, ValveDecision, ValveInputs, stalled
 from falco_fsw.messages import IMU_DEGRADED, ImuSample
 
+if TYPE_CHECKING:
+    from typing import TypedDict, Unpack
+
+    from falco_fsw.config import Config
+    from falco_fsw.flight.flightlog import WriterOptions
+    from falco_fsw.flight.state_machine import StateChanges
+
+    class MissionEvent(TypedDict, total=False):
+        """One of ``FlightMission.events``: a transition or fault of the state machine
+        (from_mode, to_mode, and liftoff_s on BOOST), an arming decision (accepted,
+        phase) or a log failure; each with its time, kind and cause."""
+        t_s: float
+        kind: str
+        cause: str
+        from_mode: str
+        to_mode: str
+        liftoff_s: float
+        accepted: bool
+        phase: str
+
 __all__ = ["FlightMission", "SampleTap", "RequestSource", "ExtraStream", "tilt_from_euler"]
 
 
-def tilt_from_euler(q) -> float:
+def tilt_from_euler(q: Sequence[float]) -> float:
     """Deviation of the nose from vertical: x̂_B·x̂_I = cos θ cos ψ for R = Rφ Rθ Rψ (eq. 11)."""
     c = math.cos(q[1]) * math.cos(q[2])
     return math.acos(max(-1.0, min(1.0, c)))
@@ -56,7 +76,7 @@ ExtraStream = tuple[list[str], Callable[[], Iterable[float]]]
 class SampleTap:
     """The IMU port as the cycle sees it, keeping the last sample for the state machine."""
 
-    def __init__(self, port: ImuPort):
+    def __init__(self, port: ImuPort) -> None:
         self.port = port
         self.last: Optional[ImuSample] = None
 
@@ -77,17 +97,17 @@ class FlightMission:
     of the mission flies as ever. ``record`` False: no flight log (a simulation that
     keeps its own record)."""
 
-    def __init__(self, cfg, *, clock: Clock, imu: ImuPort, link: ValveLinkPort, arm_key: int,
+    def __init__(self, cfg: Config, *, clock: Clock, imu: ImuPort, link: ValveLinkPort, arm_key: int,
                  make_cycle: Callable[[ImuPort, ValvePort], ControlCycle],
                  sources: Iterable[RequestSource] = (),
                  umbilical: Optional[Callable[[], Optional[bool]]] = None,
                  extra_streams: Optional[dict[str, ExtraStream]] = None,
                  log_dir: Optional[str] = None, log_name: Optional[str] = None,
-                 notifier: Optional[Notifier] = None, meta: Optional[dict] = None,
+                 notifier: Optional[Notifier] = None, meta: Optional[Mapping[str, object]] = None,
                  stop_when_landed: bool = False, land_linger_s: float = 1.0,
                  say: Callable[[str], None] = print, gc_guard: bool = True,
                  observers: Iterable[Callable[[CycleRecord], None]] = (),
-                 valves_inhibited: bool = False, record: bool = True):
+                 valves_inhibited: bool = False, record: bool = True) -> None:
         self.cfg = cfg
         self.clock = clock
         self.tap = SampleTap(imu)
@@ -100,7 +120,7 @@ class FlightMission:
                                                after_cycle=self._after, safe=self.valves.shut)
         self.machine = FlightStateMachine.from_config(cfg)
         self.say = say
-        self.events: list[dict] = []
+        self.events: list[MissionEvent] = []
         self.arming = Arming(link, arm_key, cfg.flight.arm_timeout_s, on_event=self._arm_event)
         self.sources = list(sources)
         self.umbilical = umbilical
@@ -124,7 +144,7 @@ class FlightMission:
         self.closers: list[Callable[[], None]] = []     # ports to close at the very end
         self._n = len(cfg.rcs.nozzles)
         self._fields = flightlog.cycle_fields(self._n)
-        self._row: list = []
+        self._row: list[float] = []
         self._view = CycleView()
         self._extra_ids: dict[str, int] = {}
         self._t_start = 0.0
@@ -324,8 +344,8 @@ class FlightMission:
         streams = {"cycle": self._fields}
         for name, (fields, _get) in self.extra_streams.items():
             streams[name] = fields
-        kw = dict(config=self.cfg, meta=self.meta, max_bytes=lg.max_bytes, sync_interval_s=lg.sync_interval_s,
-                  queue_records=lg.queue_records)
+        kw: WriterOptions = {"config": self.cfg, "meta": self.meta, "max_bytes": lg.max_bytes,
+                             "sync_interval_s": lg.sync_interval_s, "queue_records": lg.queue_records}
         if self.log_name is not None:
             path = f"{self.log_dir}/{self.log_name}"
             self.log = FlightLogWriter.open_path(path, streams, min_free_bytes=lg.min_free_bytes, **kw)
@@ -383,8 +403,9 @@ class FlightMission:
                 pass
 
     # ----------------------------------------------------------- events
-    def _arm_event(self, d) -> None:
-        body = {"t_s": d.t_s, "kind": "arming", "accepted": d.accepted, "phase": d.phase.name, "cause": d.reason}
+    def _arm_event(self, d: ArmDecision) -> None:
+        body: MissionEvent = {"t_s": d.t_s, "kind": "arming", "accepted": d.accepted, "phase": d.phase.name,
+                              "cause": d.reason}
         self.events.append(body)
         if self.log is not None:
             self.log.event(d.t_s, "arming", accepted=d.accepted, phase=d.phase.name, cause=d.reason)
@@ -393,13 +414,13 @@ class FlightMission:
     def _on_event(self, ev: Event, before: State, after: State) -> None:
         # Recorded, then acted on, then reported: the report (stdout, systemd) can fail, and
         # must not take the shut and the disarm with it.
-        body = {"t_s": ev.t_s, "kind": ev.kind, "from_mode": ev.from_mode.name, "to_mode": ev.to_mode.name,
-                "cause": ev.cause}
+        body: MissionEvent = {"t_s": ev.t_s, "kind": ev.kind, "from_mode": ev.from_mode.name,
+                              "to_mode": ev.to_mode.name, "cause": ev.cause}
         if ev.kind == "transition" and ev.to_mode is Mode.BOOST:
             body["liftoff_s"] = after.liftoff_s
         self.events.append(body)
         if self.log is not None:
-            self.log.event(ev.t_s, ev.kind, **{k: v for k, v in body.items() if k not in ("t_s", "kind")})
+            self.log.event(ev.t_s, ev.kind, sync=True, **{k: v for k, v in body.items() if k not in ("t_s", "kind")})
         if ev.kind == "transition":
             if ev.to_mode is Mode.BOOST:
                 self.tap.liftoff(after.liftoff_s)     # the one liftoff detector: the pad references freeze
@@ -419,7 +440,7 @@ class FlightMission:
         if ev.kind == "transition":
             self.notifier.status(f"{ev.to_mode.name}: {ev.cause}")
 
-    def _force(self, t: float, mode: Mode, cause: str, **extra) -> None:
+    def _force(self, t: float, mode: Mode, cause: str, **extra: Unpack[StateChanges]) -> None:
         """A transition of the mission's own, made and handled as the machine's are."""
         before = self.machine.state
         self.machine.state, ev = forced(before, t, mode, cause, **extra)
