@@ -15,7 +15,7 @@ from __future__ import annotations
 import binascii
 import struct
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Iterable, NamedTuple, Union
 
 SYNC0 = 0xA5
 SYNC1 = 0x5A
@@ -94,12 +94,12 @@ _CRC_BYTES = tuple(bytes((i,)) for i in range(256))
 _crc_hqx = binascii.crc_hqx
 
 
-def crc16(data, crc: int = 0xFFFF) -> int:
+def crc16(data: Iterable[int], crc: int = 0xFFFF) -> int:
     """CRC-16/CCITT-FALSE (check value of b"123456789" is 0x29B1). Bytes-like data go
     through binascii.crc_hqx (C); any other iterable of byte values through the table
     (the same CRC, as the firmware computes it)."""
     try:
-        return _crc_hqx(data, crc)
+        return _crc_hqx(data, crc)  # type: ignore[arg-type]  # tried as a buffer: TypeError if not one
     except TypeError:
         pass
     t = _TABLE
@@ -124,7 +124,7 @@ def encode(seq: int, msg_type: int, payload: bytes = b"") -> bytes:
 
 # ------------------------------------------------------------------ payloads
 
-def valve_payload(duty_counts, session: int) -> bytes:
+def valve_payload(duty_counts: Iterable[int], session: int) -> bytes:
     """``session``: the MSP430's session number, as its latest STATUS said (a non-zero
     command of another session is refused; a shut is accepted in any)."""
     duties = [int(d) for d in duty_counts]
@@ -227,7 +227,12 @@ class Pong:
         return version_str(self.fw_version)
 
 
-def decode_message(frame: Frame):
+# What ``decode_message`` gives: the MSP430's STATUS, TELEMETRY and PONG; a host frame's
+# VALVE, its ARM key or PING token, None for DISARM.
+Message = Union[Status, Telemetry, Pong, Valve, int, None]
+
+
+def decode_message(frame: Frame) -> Message:
     """Typed view of a frame's payload; ProtocolError when the length does not fit the type."""
     want = PAYLOAD_LEN.get(frame.type)
     if want is None:
@@ -243,13 +248,14 @@ def decode_message(frame: Frame):
         d0, d1, d2, d3, s = _VALVE.unpack(p)
         return Valve((d0, d1, d2, d3), s)
     if t in (T_ARM, T_PING):
-        return _KEY.unpack(p)[0]
+        key: int = _KEY.unpack(p)[0]
+        return key
     if t == T_DISARM:
         return None
     if t == T_TELEMETRY:
         v = _TELEMETRY.unpack(p)
-        return Telemetry(v[0], v[1], tuple(v[2:6]), v[6], v[7], v[8], v[9], (v[10], v[11]), v[12], v[13],
-                         v[14], v[15])
+        return Telemetry(v[0], v[1], (v[2], v[3], v[4], v[5]), v[6], v[7], v[8], v[9], (v[10], v[11]), v[12],
+                         v[13], v[14], v[15])
     return Pong(*_PONG.unpack(p))
 
 
@@ -313,7 +319,7 @@ class Decoder:
             self._hunting = True
             self.resyncs += 1
 
-    def feed(self, data) -> list[Frame]:
+    def feed(self, data: bytes) -> list[Frame]:
         out: list[Frame] = []
         i = 0
         end = len(data)

@@ -29,11 +29,30 @@ import statistics
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Any, Callable, Optional, Sequence, TypeAlias
 
 from falco_fsw.drivers import protocol as P
+from falco_fsw.messages import IntArray
+
+if TYPE_CHECKING:
+    from typing import TypedDict, Unpack
+
+    from falco_fsw.config import Link
+
+    class LinkOptions(TypedDict, total=False):
+        """ValveLink's keywords, as ``ValveLink.open`` hands them on."""
+        arm_key: Optional[int]
+        n_valves: int
+        clock: Callable[[], float]
+        pressure_scale: Optional[tuple[float, float]]
 
 __all__ = ["ValveLink", "LinkStats", "open_port", "arm_refusal_text"]
+
+# A pyserial port (serial.serial_for_url), or a test double with its read, write, in_waiting
+# and close. pyserial has no type information: its ports are unchecked (Any).
+SerialPort: TypeAlias = Any
+# What the MSP430 sends the host (what ``poll`` returns).
+LinkMessage: TypeAlias = "P.Status | P.Telemetry | P.Pong"
 
 _RTT_WINDOW = 512
 _READ_CHUNK = 4096
@@ -59,7 +78,7 @@ def arm_refusal_text(status: P.Status) -> Optional[str]:
     return f"the MSP430 refused the ARM ({status.result_name})"
 
 
-def _raw_fd_port(port) -> bool:
+def _raw_fd_port(port: SerialPort) -> bool:
     """A plain POSIX pyserial port opened non-blocking (timeout=0, write_timeout=0):
     its descriptor is O_NONBLOCK, so os.read/os.write on it do what pyserial's read
     and write do, minus their select, ioctl and Timeout objects (a third of the
@@ -73,7 +92,7 @@ def _raw_fd_port(port) -> bool:
             and getattr(port, "write_timeout", None) == 0 and isinstance(getattr(port, "fd", None), int))
 
 
-def open_port(url: str, baud: int = 115200):
+def open_port(url: str, baud: int = 115200) -> SerialPort:
     """A pyserial port for the link: non-blocking reads and writes."""
     import serial
     # loop:// refuses any write that would take longer than write_timeout, so it gets
@@ -86,7 +105,7 @@ def open_port(url: str, baud: int = 115200):
                                  timeout=0, write_timeout=wt, exclusive=excl)
 
 
-def _summary(values) -> dict:
+def _summary(values: Sequence[float]) -> dict[str, Optional[float]]:
     if not values:
         return {"n": 0, "median_ms": None, "max_ms": None}
     return {"n": len(values), "median_ms": 1e3 * statistics.median(values), "max_ms": 1e3 * max(values)}
@@ -108,11 +127,11 @@ class LinkStats:
     unexpected_frames: int = 0     # types or lengths we do not expect from the MSP430
     rx_seq_gaps: int = 0           # MSP430 frames missing between two we got
     session_changes: int = 0       # new session numbers seen in STATUS (ARM, DISARM, failsafe)
-    results: dict = field(default_factory=dict)   # STATUS result name -> count
-    ping_rtt_s: deque = field(default_factory=lambda: deque(maxlen=_RTT_WINDOW))
-    command_rtt_s: deque = field(default_factory=lambda: deque(maxlen=_RTT_WINDOW))
+    results: dict[str, int] = field(default_factory=dict)   # STATUS result name -> count
+    ping_rtt_s: deque[float] = field(default_factory=lambda: deque(maxlen=_RTT_WINDOW))
+    command_rtt_s: deque[float] = field(default_factory=lambda: deque(maxlen=_RTT_WINDOW))
 
-    def as_dict(self, decoder: Optional[P.Decoder] = None) -> dict:
+    def as_dict(self, decoder: Optional[P.Decoder] = None) -> dict[str, object]:
         out = {k: v for k, v in self.__dict__.items() if not isinstance(v, deque)}
         out["results"] = dict(self.results)
         out["ping_rtt"] = _summary(self.ping_rtt_s)
@@ -125,9 +144,9 @@ class LinkStats:
 class ValveLink:
     """ValvePort over the framed UART link to the MSP430."""
 
-    def __init__(self, port, *, arm_key: Optional[int] = None, n_valves: int = P.N_VALVES,
+    def __init__(self, port: SerialPort, *, arm_key: Optional[int] = None, n_valves: int = P.N_VALVES,
                  clock: Callable[[], float] = time.monotonic,
-                 pressure_scale: Optional[tuple[float, float]] = None):
+                 pressure_scale: Optional[tuple[float, float]] = None) -> None:
         if n_valves != P.N_VALVES:
             raise ValueError(f"the link carries {P.N_VALVES} valves, the vehicle has {n_valves}")
         self.port = port
@@ -160,14 +179,16 @@ class ValveLink:
         self._raw_fd = _raw_fd_port(port)
 
     @classmethod
-    def open(cls, url: str, baud: int = 115200, **kw) -> "ValveLink":
+    def open(cls, url: str, baud: int = 115200, **kw: Unpack[LinkOptions]) -> "ValveLink":
         return cls(open_port(url, baud), **kw)
 
     @classmethod
-    def from_config(cls, link_cfg, url: Optional[str] = None, **kw) -> "ValveLink":
-        """Open the configured port (or ``url``) with the configured key and sensor scale."""
+    def from_config(cls, link_cfg: Link, url: Optional[str] = None, *,
+                    clock: Callable[[], float] = time.monotonic) -> "ValveLink":
+        """Open the configured port (or ``url``) with the configured key and sensor scale;
+        ``clock`` times its frames."""
         return cls(open_port(url or link_cfg.port, link_cfg.baud), arm_key=link_cfg.arm_key,
-                   pressure_scale=(link_cfg.pressure_zero_counts, link_cfg.pressure_pa_per_count), **kw)
+                   pressure_scale=(link_cfg.pressure_zero_counts, link_cfg.pressure_pa_per_count), clock=clock)
 
     def pressures_pa(self) -> tuple[float, float]:
         """Supply pressures (radial, axial) from the latest telemetry, Pa gauge; NaN without
@@ -176,14 +197,15 @@ class ValveLink:
         if tm is None or not self.pressure_scale or self.pressure_scale[1] <= 0:
             return (math.nan, math.nan)
         zero, scale = self.pressure_scale
-        return tuple((c - zero) * scale for c in tm.pressure_adc)
+        radial, axial = tm.pressure_adc
+        return ((radial - zero) * scale, (axial - zero) * scale)
 
     def supply_pressure_pa(self) -> float:
         """The radial sensor's pressure (what flight.min_supply_pressure_pa is compared with)."""
         return self.pressures_pa()[0]
 
     # ------------------------------------------------------------ ValvePort
-    def command(self, duty_counts) -> None:
+    def command(self, duty_counts: IntArray | Sequence[int]) -> None:
         self.stats.commands += 1
         try:
             payload = P.valve_payload(self._duties(duty_counts), self.session)
@@ -199,7 +221,7 @@ class ValveLink:
         self.poll()
 
     @staticmethod
-    def _duties(duty_counts) -> tuple[int, ...]:
+    def _duties(duty_counts: IntArray | Sequence[int]) -> tuple[int, ...]:
         vals = duty_counts.tolist() if hasattr(duty_counts, "tolist") else list(duty_counts)
         if len(vals) != P.N_VALVES:
             raise P.ProtocolError(f"{len(vals)} duties")
@@ -308,7 +330,7 @@ class ValveLink:
         """Something valid came from the MSP430 within timeout_s (telemetry comes every 100 ms)."""
         return self.last_rx_t is not None and self.clock() - self.last_rx_t <= timeout_s
 
-    def stats_dict(self) -> dict:
+    def stats_dict(self) -> dict[str, object]:
         return self.stats.as_dict(self.decoder)
 
     def close(self) -> None:
@@ -390,7 +412,7 @@ class ValveLink:
                 break
         return bytes(buf)
 
-    def poll(self) -> list:
+    def poll(self) -> list[LinkMessage]:
         """Read what has arrived (never waits), decode it, update telemetry and stats.
         Returns the decoded messages (Status, Telemetry, Pong)."""
         self._flush()
@@ -404,7 +426,7 @@ class ValveLink:
             return []
         now = self.clock()
         self.stats.bytes_received += len(data)
-        out = []
+        out: list[LinkMessage] = []
         for frame in self.decoder.feed(data):
             try:
                 msg = P.decode_message(frame)
