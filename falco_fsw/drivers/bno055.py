@@ -17,12 +17,15 @@ from __future__ import annotations
 import math
 import struct
 import time
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
-from falco_fsw.drivers.imu import ChipIdError, I2cImuDriver, ImuDriverError, Mounting
+from falco_fsw.drivers.imu import BusId, ChipIdError, I2cBus, I2cImuDriver, ImuDriverError, Mounting
 from falco_fsw.messages import IMU_UNCALIBRATED, ImuSample
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Imu
 
 ADDRESS_A = 0x28                # COM3 low (default)
 ADDRESS_B = 0x29                # COM3 high
@@ -121,9 +124,9 @@ class BNO055(I2cImuDriver):
     CHIP = "BNO055"
     fuses_attitude = True
 
-    def __init__(self, bus, address: int = ADDRESS_A, *, fusion_mode: str = "IMU",
+    def __init__(self, bus: I2cBus, address: int = ADDRESS_A, *, fusion_mode: str = "IMU",
                  mounting: Optional[Mounting] = None, sleep: Callable[[float], None] = time.sleep,
-                 bus_id=None):
+                 bus_id: BusId = None) -> None:
         if fusion_mode not in FUSION_MODES:
             raise ValueError(f"BNO055 fusion_mode: one of {', '.join(FUSION_MODES)} expected, "
                              f"got {fusion_mode!r}")
@@ -140,7 +143,7 @@ class BNO055(I2cImuDriver):
         self.revision: dict[str, int] = {}
 
     @classmethod
-    def from_config(cls, bus, imu_cfg, sleep: Callable[[float], None] = time.sleep) -> "BNO055":
+    def from_config(cls, bus: I2cBus, imu_cfg: Imu, sleep: Callable[[float], None] = time.sleep) -> "BNO055":
         return cls(bus, imu_cfg.bno055.address, fusion_mode=imu_cfg.bno055.fusion_mode,
                    mounting=Mounting(imu_cfg.mounting), sleep=sleep, bus_id=imu_cfg.bus)
 

@@ -19,20 +19,25 @@ from __future__ import annotations
 import abc
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Callable, Optional, Protocol, Sequence, TypeAlias
 
 import numpy as np
 
-from falco_fsw.messages import IMU_REJECTED, ImuSample
+from falco_fsw.messages import IMU_REJECTED, FloatArray, ImuSample
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from falco_fsw.config import Imu
 
 __all__ = ["rot_xyz", "euler_xyz", "Mounting", "I2cImuDriver", "PlausibilityLimits", "Plausibility",
-           "ImuDriverError", "ChipIdError", "J_TO_E", "paper_rotation", "paper_euler"]
+           "ImuDriverError", "ChipIdError", "J_TO_E", "paper_rotation", "paper_euler", "I2cBus", "BusId"]
 
 _PI_TOL = math.pi + 1e-9
 _HALF_PI_TOL = 0.5 * math.pi + 1e-9
 
 # x_J (vertical) -> z_E, y_J -> x_E, z_J -> y_E: a cyclic permutation, det +1.
-J_TO_E = np.array([[0.0, 1.0, 0.0],
+J_TO_E: FloatArray = np.array([[0.0, 1.0, 0.0],
                    [0.0, 0.0, 1.0],
                    [1.0, 0.0, 0.0]])
 
@@ -40,12 +45,29 @@ J_TO_E = np.array([[0.0, 1.0, 0.0],
 _J_TO_E_L = J_TO_E.tolist()
 
 
+class I2cBus(Protocol):
+    """What the I2C drivers use of their bus: smbus2.SMBus on the rocket, sim/fake_smbus.
+    FakeSMBus against a chip model. A NACK or a bus fault raises OSError."""
+
+    def read_byte_data(self, i2c_addr: int, register: int, force: Optional[bool] = None) -> int: ...
+
+    def write_byte_data(self, i2c_addr: int, register: int, value: int, force: Optional[bool] = None) -> None: ...
+
+    def read_i2c_block_data(self, i2c_addr: int, register: int, length: int,
+                            force: Optional[bool] = None) -> list[int]: ...
+
+
+# The bus as messages name it: its number (/dev/i2c-N), a path, or unknown.
+BusId: TypeAlias = "int | str | None"
+
+
 class ImuDriverError(RuntimeError):
     """The IMU could not be brought up (wrong chip, no answer, bad settings)."""
 
 
 class ChipIdError(ImuDriverError):
-    def __init__(self, chip: str, bus, address: int, register: int, expected: int, found: Optional[int]):
+    def __init__(self, chip: str, bus: BusId, address: int, register: int, expected: int,
+                 found: Optional[int]) -> None:
         self.chip, self.bus, self.address = chip, bus, address
         self.expected, self.found = expected, found
         found_txt = "no answer (NACK)" if found is None else f"{found:#04x}"
@@ -54,7 +76,7 @@ class ChipIdError(ImuDriverError):
             f"register {register:#04x} expected {expected:#04x}, found {found_txt}")
 
 
-def rot_xyz(a: float, b: float, c: float) -> np.ndarray:
+def rot_xyz(a: float, b: float, c: float) -> FloatArray:
     """R = Rx(a) Ry(b) Rz(c), each a frame (passive) rotation as in eq. (11):
     with (a, b, c) = (φ, θ, ψ) this is the paper's R_J^B = R_φ R_θ R_ψ."""
     ca, sa = math.cos(a), math.sin(a)
@@ -67,7 +89,7 @@ def rot_xyz(a: float, b: float, c: float) -> np.ndarray:
     ])
 
 
-def euler_xyz(R) -> tuple[float, float, float]:
+def euler_xyz(R: FloatArray) -> tuple[float, float, float]:
     """Inverse of ``rot_xyz``: (a, b, c) with b in [-π/2, π/2], a and c in (-π, π]."""
     s = -float(R[0, 2])
     s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
@@ -77,12 +99,12 @@ def euler_xyz(R) -> tuple[float, float, float]:
     return a, b, c
 
 
-def paper_rotation(q: Sequence[float]) -> np.ndarray:
+def paper_rotation(q: Sequence[float] | FloatArray) -> FloatArray:
     """Eq. (11): R_J^B = R_φ R_θ R_ψ for q = (φ, θ, ψ)."""
     return rot_xyz(q[0], q[1], q[2])
 
 
-def paper_euler(R) -> np.ndarray:
+def paper_euler(R: FloatArray) -> FloatArray:
     """(φ, θ, ψ) of a rotation R_J^B, eq. (11)."""
     return np.array(euler_xyz(R))
 
@@ -92,7 +114,7 @@ class Mounting:
 
     __slots__ = ("M", "MT", "_Ml")
 
-    def __init__(self, rows: Sequence[Sequence[float]]):
+    def __init__(self, rows: ArrayLike) -> None:
         M = np.array(rows, dtype=float)
         if M.shape != (3, 3):
             raise ValueError(f"imu.mounting: a 3x3 matrix expected, got shape {M.shape}")
@@ -104,17 +126,18 @@ class Mounting:
         self.MT = M.T.copy()
         self._Ml = M.tolist()
 
-    def to_body(self, v_chip) -> np.ndarray:
+    def to_body(self, v_chip: FloatArray) -> FloatArray:
         return self.M @ v_chip
 
-    def to_chip(self, v_body) -> np.ndarray:
+    def to_chip(self, v_body: FloatArray) -> FloatArray:
         return self.MT @ v_body
 
-    def body_attitude(self, R_CE: np.ndarray) -> np.ndarray:
+    def body_attitude(self, R_CE: FloatArray) -> FloatArray:
         """Paper angles (φ, θ, ψ) from a fusing chip's earth-to-chip rotation."""
         return paper_euler(self.M @ R_CE @ J_TO_E)
 
-    def body_attitude_xyz(self, a: float, b: float, c: float, earth=None) -> tuple[float, float, float]:
+    def body_attitude_xyz(self, a: float, b: float, c: float,
+                          earth: Optional[Sequence[Sequence[float]]] = None) -> tuple[float, float, float]:
         """Hot-path form of ``body_attitude(rot_xyz(a, b, c))`` in plain floats: only
         the five elements of R = M R_CE P that the angles need are formed."""
         P = _J_TO_E_L if earth is None else earth
@@ -144,7 +167,7 @@ class Mounting:
         s_ = 1.0 if s_ > 1.0 else (-1.0 if s_ < -1.0 else s_)
         return math.atan2(R12, R22), math.asin(s_), math.atan2(R01, R00)
 
-    def chip_attitude(self, q) -> np.ndarray:
+    def chip_attitude(self, q: Sequence[float] | FloatArray) -> FloatArray:
         """The earth-to-chip rotation R_CE that a chip mounted so would report (sim)."""
         return self.MT @ paper_rotation(q) @ J_TO_E.T
 
@@ -156,7 +179,7 @@ class PlausibilityLimits:
     frozen_after_samples: int
 
     @classmethod
-    def from_config(cls, imu_cfg) -> "PlausibilityLimits":
+    def from_config(cls, imu_cfg: Imu) -> "PlausibilityLimits":
         p = imu_cfg.plausibility
         return cls(max_rate_rps=math.radians(p.max_rate_dps),
                    max_accel_mps2=p.max_accel_g * 9.80665,
@@ -172,9 +195,9 @@ class Plausibility:
 
     __slots__ = ("limits", "_last_raw", "_repeats", "reason")
 
-    def __init__(self, limits: PlausibilityLimits):
+    def __init__(self, limits: PlausibilityLimits) -> None:
         self.limits = limits
-        self._last_raw = None
+        self._last_raw: Optional[bytes] = None
         self._repeats = 0
         self.reason = ""
 
@@ -271,13 +294,14 @@ class I2cImuDriver(ImuDriver):
     the SIL) and the bus number for messages. Subclasses give ``begin()``,
     ``read_raw() -> bytes`` (one burst) and ``decode(raw, t_s) -> ImuSample``."""
 
-    def __init__(self, bus, address: int, mounting: Optional[Mounting], sleep, bus_id):
+    def __init__(self, bus: I2cBus, address: int, mounting: Optional[Mounting],
+                 sleep: Optional[Callable[[float], None]], bus_id: BusId) -> None:
         import time as _time
         self.bus = bus
         self.address = address
         self.mounting = mounting if mounting is not None else Mounting(np.eye(3))
         self.sleep = sleep if sleep is not None else _time.sleep
-        self.bus_id = bus_id if bus_id is not None else getattr(bus, "bus", "?")
+        self.bus_id: BusId = bus_id if bus_id is not None else getattr(bus, "bus", "?")
 
     def _write(self, register: int, value: int) -> None:
         self.bus.write_byte_data(self.address, register, value)

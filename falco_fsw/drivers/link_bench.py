@@ -3,14 +3,21 @@ from __future__ import annotations
 
 import statistics
 import time
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Any, Callable, Optional
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Link
+    from falco_fsw.drivers.valve_link import ValveLink
 
 __all__ = ["measure", "config_mismatches", "format_report"]
 
+# The report: JSON-like values (numbers, None, nested dicts of counters), printed and saved.
+Report = dict[str, Any]
 
-def measure(link, count: int = 50, timeout_s: float = 0.2, pump: Optional[Callable[[], None]] = None,
-            telemetry_wait_s: float = 0.35) -> dict:
-    rtts = []
+
+def measure(link: ValveLink, count: int = 50, timeout_s: float = 0.2, pump: Optional[Callable[[], None]] = None,
+            telemetry_wait_s: float = 0.35) -> Report:
+    rtts: list[float] = []
     lost = 0
     for _ in range(count):
         r = link.ping_wait(timeout_s, pump=pump)
@@ -46,9 +53,9 @@ def measure(link, count: int = 50, timeout_s: float = 0.2, pump: Optional[Callab
     }
 
 
-def config_mismatches(report: dict, cfg_link) -> list[str]:
+def config_mismatches(report: Report, cfg_link: Link) -> list[str]:
     from falco_fsw.drivers.protocol import FW_VERSION_MIN, version_str
-    out = []
+    out: list[str] = []
     v = report.get("fw_version_raw")
     if v is not None and v < FW_VERSION_MIN:
         out.append(f"the MSP430's firmware {version_str(v)} is older than {version_str(FW_VERSION_MIN)}, which "
@@ -63,7 +70,7 @@ def config_mismatches(report: dict, cfg_link) -> list[str]:
     return out
 
 
-def format_report(r: dict, label: str) -> str:
+def format_report(r: Report, label: str) -> str:
     lines = [f"link: {label}"]
     if r["answered"]:
         lines.append(f"ping round trip: median {r['rtt_median_ms']:.2f} ms, max {r['rtt_max_ms']:.2f} ms, "

@@ -13,12 +13,15 @@ from __future__ import annotations
 
 import struct
 import time
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
-from falco_fsw.drivers.imu import ChipIdError, I2cImuDriver, ImuDriverError, Mounting
+from falco_fsw.drivers.imu import BusId, ChipIdError, I2cBus, I2cImuDriver, ImuDriverError, Mounting
 from falco_fsw.messages import ImuSample
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Imu
 
 ADDRESS_AD0_LOW = 0x68
 ADDRESS_AD0_HIGH = 0x69
@@ -80,10 +83,10 @@ class MPU6050(I2cImuDriver):
     CHIP = "MPU-6050"
     fuses_attitude = False
 
-    def __init__(self, bus, address: int = ADDRESS_AD0_LOW, *, gyro_range_dps: int = 1000,
+    def __init__(self, bus: I2cBus, address: int = ADDRESS_AD0_LOW, *, gyro_range_dps: int = 1000,
                  accel_range_g: int = 16, dlpf_cfg: int = 3, sample_rate_divider: int = 9,
                  mounting: Optional[Mounting] = None, sleep: Callable[[float], None] = time.sleep,
-                 bus_id=None):
+                 bus_id: BusId = None) -> None:
         if gyro_range_dps not in GYRO_RANGES_DPS:
             raise ValueError(f"MPU-6050 gyro_range_dps: one of {sorted(GYRO_RANGES_DPS)} expected, "
                              f"got {gyro_range_dps!r}")
@@ -111,7 +114,7 @@ class MPU6050(I2cImuDriver):
         self.calibration = None
 
     @classmethod
-    def from_config(cls, bus, imu_cfg, sleep: Callable[[float], None] = time.sleep) -> "MPU6050":
+    def from_config(cls, bus: I2cBus, imu_cfg: Imu, sleep: Callable[[float], None] = time.sleep) -> "MPU6050":
         c = imu_cfg.mpu6050
         return cls(bus, c.address, gyro_range_dps=c.gyro_range_dps, accel_range_g=c.accel_range_g,
                    dlpf_cfg=c.dlpf_cfg, sample_rate_divider=c.sample_rate_divider,
@@ -149,7 +152,7 @@ class MPU6050(I2cImuDriver):
             raise ImuDriverError(f"{self.where()}: "
                                  f"still asleep (PWR_MGMT_1 = {pwr:#04x})")
 
-    def _settings(self) -> dict:
+    def _settings(self) -> dict[int, int]:
         return {CONFIG: self.dlpf_cfg & 0x07,
                 SMPLRT_DIV: self.sample_rate_divider,
                 GYRO_CONFIG: self._fs_code << FS_SEL_SHIFT,
@@ -166,7 +169,7 @@ class MPU6050(I2cImuDriver):
     def read_raw(self) -> bytes:
         return bytes(self.bus.read_i2c_block_data(self.address, ACCEL_XOUT_H, DATA_BLOCK_LEN))
 
-    def read_calibration(self):
+    def read_calibration(self) -> None:
         return None
 
     def decode(self, raw: bytes, t_s: float) -> ImuSample:

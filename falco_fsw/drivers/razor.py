@@ -17,14 +17,18 @@ from __future__ import annotations
 import math
 import struct
 import time
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
 from falco_fsw.drivers.imu import ImuDriver, ImuDriverError, Mounting
 from falco_fsw.gnc.model import wrap_angle
 from falco_fsw.gnc.model import omega_from_qdot
-from falco_fsw.messages import ImuSample
+from falco_fsw.messages import FloatArray, ImuSample
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Imu
+    from falco_fsw.drivers.valve_link import SerialPort
 
 BAUDRATE = 57600
 CMD_BINARY = b"#ob"
@@ -56,8 +60,8 @@ class RazorAHRS(ImuDriver):
     CHIP = "Razor AHRS"
     fuses_attitude = True
 
-    def __init__(self, port, mounting: Optional[Mounting] = None, *, sync_timeout_s: float = 2.0,
-                 frame_timeout_s: float = 0.1, accel_mps2_per_count: float = ACCEL_MPS2_PER_COUNT):
+    def __init__(self, port: SerialPort, mounting: Optional[Mounting] = None, *, sync_timeout_s: float = 2.0,
+                 frame_timeout_s: float = 0.1, accel_mps2_per_count: float = ACCEL_MPS2_PER_COUNT) -> None:
         self.port = port
         self.mounting = mounting if mounting is not None else Mounting(np.eye(3))
         self.sync_timeout_s = sync_timeout_s
@@ -65,13 +69,13 @@ class RazorAHRS(ImuDriver):
         self.accel_scale = ACCEL_SIGN * accel_mps2_per_count
         self._token = 0
         self._need_sync = True
-        self._prev_q: Optional[np.ndarray] = None
+        self._prev_q: Optional[FloatArray] = None
         self._prev_t: Optional[float] = None
         self.resyncs = 0
         self.calibration = None
 
     @classmethod
-    def from_config(cls, port, imu_cfg) -> "RazorAHRS":
+    def from_config(cls, port: SerialPort, imu_cfg: Imu) -> "RazorAHRS":
         return cls(port, Mounting(imu_cfg.mounting))
 
     # ----------------------------------------------------------------- sync
@@ -111,7 +115,7 @@ class RazorAHRS(ImuDriver):
             except ImuDriverError as exc:
                 raise OSError(str(exc)) from None
             self.resyncs += 1
-        buf = self._pending
+        buf: bytes = self._pending
         deadline = time.monotonic() + self.frame_timeout_s
         while len(buf) < FRAME_LEN:
             chunk = self.port.read(FRAME_LEN - len(buf))
@@ -142,7 +146,7 @@ class RazorAHRS(ImuDriver):
         q = np.array(m.body_attitude_xyz(roll * d, pitch * d, yaw * d, _J_TO_NED_L))
         acc = m.M @ (np.array((ax, ay, az)) * self.accel_scale)
         gyro = np.zeros(3)
-        if self._prev_q is not None and t_s > self._prev_t:
+        if self._prev_q is not None and self._prev_t is not None and t_s > self._prev_t:
             dt = t_s - self._prev_t
             dq = q - self._prev_q
             dq[0] = wrap_angle(dq[0])
