@@ -18,12 +18,15 @@ from __future__ import annotations
 
 import math
 import struct
-from typing import Callable
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
-from falco_fsw.drivers.imu import J_TO_E
-from falco_fsw.sim.imu_chip import ChipModel, ImuTruth
+from falco_fsw.drivers.imu import J_TO_E, Mounting
+from falco_fsw.sim.imu_chip import ChipClock, ChipModel, ImuTruth
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 # Register addresses and values, written out here from the datasheet (not imported
 # from the driver: a test of the driver against this model must be able to fail).
@@ -45,13 +48,14 @@ class BNO055Chip(ChipModel):
     READ_ONLY = frozenset(range(0x00, 0x07)) | frozenset(range(_DATA_FIRST, _DATA_LAST + 1)) | {
         _CALIB_STAT, _ST_RESULT, 0x37, 0x38, _SYS_STATUS, _SYS_ERR}
 
-    def __init__(self, source: Callable[[], ImuTruth], clock, mounting=None, *,
-                 chip_id: int = 0xA0, calibration=(3, 3, 3, 0), boot: bool = True):
+    def __init__(self, source: Callable[[], ImuTruth], clock: ChipClock, mounting: Mounting | ArrayLike | None = None,
+                 *, chip_id: int = 0xA0, calibration: tuple[int, int, int, int] = (3, 3, 3, 0),
+                 boot: bool = True) -> None:
         self.chip_id = chip_id
         self.calibration = calibration
         self.mode = 0x00
         self._mode_ready_at = -math.inf
-        self._rows_for = None
+        self._rows_for: Optional[Mounting] = None
         super().__init__(source, clock, mounting)
         if boot:
             self.busy_for(_POR_S)
@@ -121,12 +125,12 @@ class BNO055Chip(ChipModel):
         return False
 
     # ----------------------------------------------------------------- data
-    def _mount_rows(self):
+    def _mount_rows(self) -> list[list[float]]:
         """MT (chip <- body) and MT·Pᵀ (chip <- earth-up rows of R) as float rows, kept
         for the mounting they were made from."""
         m = self.mounting
         if self._rows_for is not m:
-            MT = m.MT.tolist()
+            MT: list[list[float]] = m.MT.tolist()
             self._mt_rows = MT
             self._rows_for = m
         return self._mt_rows

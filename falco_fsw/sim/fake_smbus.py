@@ -16,9 +16,12 @@ from __future__ import annotations
 import ctypes
 import errno
 import os
-from typing import Protocol
+from typing import TYPE_CHECKING, Optional, Protocol, Sequence
 
 from smbus2 import i2c_msg
+
+if TYPE_CHECKING:
+    import random
 
 I2C_SMBUS_BLOCK_MAX = 32      # smbus2 / linux i2c.h
 I2C_M_RD = 0x0001             # linux i2c.h: read message flag
@@ -38,14 +41,14 @@ def _nack() -> OSError:
 class FakeSMBus:
     """``FakeSMBus(bus=1)``; ``attach(address, device)``; fault injection by address."""
 
-    def __init__(self, bus: int | str | None = 1):
+    def __init__(self, bus: int | str | None = 1) -> None:
         self.bus = bus
         self.fd = None if bus is None else -1
         self._devices: dict[int, I2cDevice] = {}
         self._pointer: dict[int, int] = {}
         self._nack_burst: dict[int, int] = {}
         self._vanished: set[int] = set()
-        self._nack_p: dict = {}
+        self._nack_p: dict[int, tuple[float, random.Random]] = {}
         self.transactions = 0                  # every call that reached the bus
         self.nacks = 0                         # of which answered by a NACK
         self.closed = False
@@ -92,7 +95,7 @@ class FakeSMBus:
         dev.frozen = frozen
 
     # ----------------------------------------------------------------- internals
-    def _device(self, address: int, force=None) -> I2cDevice:
+    def _device(self, address: int, force: Optional[bool] = None) -> I2cDevice:
         if self.closed:
             raise OSError(errno.EBADF, os.strerror(errno.EBADF))
         self.transactions += 1
@@ -117,40 +120,42 @@ class FakeSMBus:
         return value
 
     # ------------------------------------------------------- smbus2.SMBus methods
-    def open(self, bus) -> None:
+    def open(self, bus: int | str) -> None:
         self.bus = bus
         self.closed = False
 
     def close(self) -> None:
         self.closed = True
 
-    def __enter__(self):
+    def __enter__(self) -> FakeSMBus:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def read_byte_data(self, i2c_addr, register, force=None):
+    def read_byte_data(self, i2c_addr: int, register: int, force: Optional[bool] = None) -> int:
         self._check_byte("register", register)
         return self._device(i2c_addr, force).read(register, 1)[0]
 
-    def write_byte_data(self, i2c_addr, register, value, force=None):
+    def write_byte_data(self, i2c_addr: int, register: int, value: int, force: Optional[bool] = None) -> None:
         self._check_byte("register", register)
         self._check_byte("value", value)
         self._device(i2c_addr, force).write(register, bytes((value,)))
 
-    def read_word_data(self, i2c_addr, register, force=None):
+    def read_word_data(self, i2c_addr: int, register: int, force: Optional[bool] = None) -> int:
         self._check_byte("register", register)
         data = self._device(i2c_addr, force).read(register, 2)
         return data[0] | (data[1] << 8)       # SMBus words are little-endian
 
-    def read_i2c_block_data(self, i2c_addr, register, length, force=None):
+    def read_i2c_block_data(self, i2c_addr: int, register: int, length: int,
+                            force: Optional[bool] = None) -> list[int]:
         if length > I2C_SMBUS_BLOCK_MAX:
             raise ValueError(f"Desired block length over {I2C_SMBUS_BLOCK_MAX} bytes")
         self._check_byte("register", register)
         return list(self._device(i2c_addr, force).read(register, length))
 
-    def write_i2c_block_data(self, i2c_addr, register, data, force=None):
+    def write_i2c_block_data(self, i2c_addr: int, register: int, data: Sequence[int],
+                             force: Optional[bool] = None) -> None:
         length = len(data)
         if length > I2C_SMBUS_BLOCK_MAX:
             raise ValueError(f"Data length cannot exceed {I2C_SMBUS_BLOCK_MAX} bytes")
@@ -159,7 +164,7 @@ class FakeSMBus:
             self._check_byte("data byte", v)
         self._device(i2c_addr, force).write(register, bytes(data))
 
-    def i2c_rdwr(self, *i2c_msgs):
+    def i2c_rdwr(self, *i2c_msgs: i2c_msg) -> None:
         """Combined transactions: a write sets the register pointer (and writes any
         further bytes), a read continues from the pointer. The whole set is one
         transfer: a NACK anywhere fails it, as the kernel reports it."""

@@ -4,8 +4,12 @@ plots.py draw from, whoever flew it (app/scenarios.py, a flight log via app/runl
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
 
 __all__ = ["FlightRun", "COLUMNS"]
 
@@ -23,8 +27,8 @@ class FlightRun:
     rcs: bool
     seed: int
     n_valves: int
-    series: dict = field(default_factory=dict)
-    summary: dict = field(default_factory=dict)
+    series: dict[str, NDArray[Any]] = field(default_factory=dict)   # per-cycle arrays (float, int, bool)
+    summary: dict[str, Any] = field(default_factory=dict)           # numbers, None, lists: JSON
 
-    def array(self, key: str) -> np.ndarray:
+    def array(self, key: str) -> NDArray[Any]:
         return np.asarray(self.series[key])

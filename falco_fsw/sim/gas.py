@@ -21,15 +21,18 @@ empty the pressure, and the thrust, are zero.
 from __future__ import annotations
 
 import math
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 from falco_fsw.gnc.rcs import choked_nozzle
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
 
 __all__ = ["RcsSupply"]
 
 
 class RcsSupply:
-    def __init__(self, cfg):
+    def __init__(self, cfg: Config) -> None:
         gas, cart = cfg.rcs.gas, cfg.rcs.cartridge
         flow = choked_nozzle(gas.regulated_pressure_pa, gas.regulated_temperature_k,
                              gas.ambient_pressure_pa, gas.gamma, gas.gas_constant_j_per_kgk,
@@ -38,7 +41,7 @@ class RcsSupply:
         self.mdot_full = flow.mdot                                   # kg/s per valve, eq. (4)
         g = gas.gamma
         # eq. (2): choked while p2 <= (2/(γ+1))^(γ/(γ−1)) p1
-        self.p_choke = gas.ambient_pressure_pa / (2.0 / (g + 1.0)) ** (g / (g - 1.0))
+        self.p_choke: float = gas.ambient_pressure_pa / (2.0 / (g + 1.0)) ** (g / (g - 1.0))
         self.p_amb = gas.ambient_pressure_pa
         self.capacity_kg = cart.co2_mass_g * 1e-3
         self.full_time = cart.full_thrust_time_s

@@ -13,22 +13,34 @@ from __future__ import annotations
 import errno
 import math
 import os
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional, Protocol, Union
 
 import numpy as np
 
 from falco_fsw.drivers.imu import Mounting
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
 from falco_fsw.sim.imu_noise import ImuTruth   # the SIM helper's record of the truth
 
-__all__ = ["ImuTruth", "ChipModel", "nack"]
+__all__ = ["ImuTruth", "ChipModel", "nack", "ChipClock"]
+
+
+class _HasNow(Protocol):
+    def now(self) -> float: ...
+
+
+# A chip's clock: an object with now() (a SimClock, the SIL's PadClock) or a callable
+# giving seconds (time.monotonic, SimClock.now).
+ChipClock = Union[_HasNow, Callable[[], float]]
 
 
 def nack() -> OSError:
     return OSError(errno.EREMOTEIO, os.strerror(errno.EREMOTEIO))
 
 
-def _now_fn(clock) -> Callable[[], float]:
+def _now_fn(clock: ChipClock) -> Callable[[], float]:
     if hasattr(clock, "now"):
         return clock.now
     if callable(clock):
@@ -53,9 +65,10 @@ class ChipModel:
     ``on_write(register, value)``, ``encode(truth)`` and ``measuring()``."""
 
     output_rate_hz = 100.0
-    READ_ONLY: frozenset = frozenset()
+    READ_ONLY: frozenset[int] = frozenset()
 
-    def __init__(self, source: Callable[[], ImuTruth], clock, mounting=None):
+    def __init__(self, source: Callable[[], ImuTruth], clock: ChipClock,
+                 mounting: Mounting | ArrayLike | None = None) -> None:
         self.source = source
         self.now = _now_fn(clock)
         self.mounting = mounting if isinstance(mounting, Mounting) else Mounting(

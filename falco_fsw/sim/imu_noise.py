@@ -17,10 +17,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
-from falco_fsw.messages import ImuSample
+from falco_fsw.messages import FloatArray, ImuSample
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
+    from falco_fsw.sim.vehicle import Vehicle
 
 __all__ = ["ImuTruth", "ImuNoiseModel", "SimImuPort", "tustin_biquad"]
 
@@ -28,12 +33,13 @@ __all__ = ["ImuTruth", "ImuNoiseModel", "SimImuPort", "tustin_biquad"]
 @dataclass(slots=True)
 class ImuTruth:
     t_s: float
-    euler_rad: np.ndarray            # (φ, θ, ψ), R = R_φ R_θ R_ψ (eq. 11)
-    omega_body_rps: np.ndarray       # body rates
-    specific_force_mps2: np.ndarray  # non-gravitational acceleration, body axes
+    euler_rad: FloatArray            # (φ, θ, ψ), R = R_φ R_θ R_ψ (eq. 11)
+    omega_body_rps: FloatArray       # body rates
+    specific_force_mps2: FloatArray  # non-gravitational acceleration, body axes
 
 
-def tustin_biquad(k: float, w1: float, zeta: float, xi: float, fs_hz: float):
+def tustin_biquad(k: float, w1: float, zeta: float, xi: float,
+                  fs_hz: float) -> tuple[float, float, float, float, float]:
     """(b0, b1, b2, a1, a2) of eq. (53) under s = 2 fs (1 − z⁻¹)/(1 + z⁻¹)."""
     c = 2.0 * fs_hz
     n = k * w1 * w1
@@ -46,18 +52,19 @@ def tustin_biquad(k: float, w1: float, zeta: float, xi: float, fs_hz: float):
 
 class ImuNoiseModel:
     def __init__(self, k_imu: float, omega1_rad_s: float, zeta: float, xi_rad_s: float,
-                 gyro_std_rps: float, accel_std_mps2: float, fs_hz: float, seed: int):
+                 gyro_std_rps: float, accel_std_mps2: float, fs_hz: float,
+                 seed: int | np.random.SeedSequence) -> None:
         self.coef = tustin_biquad(k_imu, omega1_rad_s, zeta, xi_rad_s, fs_hz)
         self.fs = float(fs_hz)
         self.gyro_std = float(gyro_std_rps)
         self.accel_std = float(accel_std_mps2)
         self.rng = np.random.default_rng(seed)
-        self._e = np.zeros((2, 3))      # e(k−1), e(k−2)
-        self._y = np.zeros((2, 3))      # y(k−1), y(k−2)
-        self._tick = None               # index of the last noise sample taken
+        self._e: FloatArray = np.zeros((2, 3))      # e(k−1), e(k−2)
+        self._y: FloatArray = np.zeros((2, 3))      # y(k−1), y(k−2)
+        self._tick: Optional[int] = None            # index of the last noise sample taken
 
     @classmethod
-    def from_config(cls, cfg, seed: int) -> "ImuNoiseModel":
+    def from_config(cls, cfg: Config, seed: int | np.random.SeedSequence) -> "ImuNoiseModel":
         n = cfg.imu.noise
         return cls(n.k_imu, n.omega1_rad_s, n.zeta, n.xi_rad_s, n.gyro_noise_std_rps,
                    n.accel_noise_std_mps2, cfg.control.rate_hz, seed)
@@ -71,7 +78,7 @@ class ImuNoiseModel:
         self._y[1] = self._y[0]
         self._y[0] = y
 
-    def angle_noise(self, t_s: float) -> np.ndarray:
+    def angle_noise(self, t_s: float) -> FloatArray:
         """The eq. (53) noise at time t_s (rad, per axis)."""
         tick = int(math.floor(t_s * self.fs + 1e-9))
         if self._tick is None:
@@ -81,7 +88,8 @@ class ImuNoiseModel:
         for _ in range(todo):
             self._advance()
         self._tick = max(self._tick, tick)
-        return self._y[0]
+        y: FloatArray = self._y[0]              # a row of the array (a view)
+        return y
 
     def corrupt(self, truth: ImuTruth) -> ImuTruth:
         eu = truth.euler_rad + self.angle_noise(truth.t_s)
@@ -94,7 +102,7 @@ class ImuNoiseModel:
 class SimImuPort:
     """In-process ImuPort: the vehicle's truth through the noise model, never raising."""
 
-    def __init__(self, vehicle, noise: ImuNoiseModel):
+    def __init__(self, vehicle: Vehicle, noise: ImuNoiseModel) -> None:
         self.vehicle = vehicle
         self.noise = noise
         self.faults = 0

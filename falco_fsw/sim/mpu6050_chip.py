@@ -11,11 +11,16 @@ a frozen sensor. The DLPF's group delay (4.8 ms at DLPF_CFG 3) is not modelled.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from falco_fsw.sim.imu_chip import ChipModel, ImuTruth, put_int16
+from falco_fsw.sim.imu_chip import ChipClock, ChipModel, ImuTruth, put_int16
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from falco_fsw.drivers.imu import Mounting
 
 _SMPLRT_DIV, _CONFIG, _GYRO_CONFIG, _ACCEL_CONFIG = 0x19, 0x1A, 0x1B, 0x1C
 _INT_PIN_CFG, _INT_ENABLE, _INT_STATUS = 0x37, 0x38, 0x3A
@@ -31,8 +36,8 @@ _RESET_S = 0.100
 
 
 class MPU6050Chip(ChipModel):
-    def __init__(self, source: Callable[[], ImuTruth], clock, mounting=None, *,
-                 who_am_i: int = 0x68, temperature_degc: float = 25.0):
+    def __init__(self, source: Callable[[], ImuTruth], clock: ChipClock, mounting: Mounting | ArrayLike | None = None,
+                 *, who_am_i: int = 0x68, temperature_degc: float = 25.0) -> None:
         self.who_am_i = who_am_i
         self.temperature_degc = temperature_degc
         super().__init__(source, clock, mounting)
@@ -43,7 +48,7 @@ class MPU6050Chip(ChipModel):
         self.regs[_WHO_AM_I] = self.who_am_i
 
     @property
-    def output_rate_hz(self) -> float:   # type: ignore[override]
+    def output_rate_hz(self) -> float:   # type: ignore[override]  # the base's constant, from the registers here
         dlpf = self.regs[_CONFIG] & 0x07
         base = 8000.0 if dlpf in (0, 7) else 1000.0
         return base / (1 + self.regs[_SMPLRT_DIV])

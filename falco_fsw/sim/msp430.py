@@ -33,9 +33,14 @@ import tty
 import weakref
 from collections import deque
 from pathlib import Path
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
+
+from falco_fsw.messages import IntArray
+
+if TYPE_CHECKING:
+    from falco_fsw.sim.clock import Participant
 
 __all__ = ["Msp430Emulator", "build_host_library", "load_core", "STATS", "FW_DIR", "HOST_LIB"]
 
@@ -57,12 +62,12 @@ def build_host_library(lib: Path = HOST_LIB) -> Path:
     return lib
 
 
-def load_core(path: Optional[Path] = None):
+def load_core(path: Optional[Path] = None) -> tuple[ctypes.CDLL, str]:
     """(lib, tmpdir): a private ctypes load of the host core (build_host_library if needed)."""
     return _load(Path(path) if path else build_host_library())
 
 
-def _load(path: Path):
+def _load(path: Path) -> tuple[ctypes.CDLL, str]:
     # A private copy per emulator: a shared library's globals are per load, so two
     # emulators in one process (tests) must not share one firmware state.
     tmpdir = tempfile.mkdtemp(prefix="falco-msp430-")
@@ -98,8 +103,8 @@ class Msp430Emulator:
     """The firmware core on a pty, one tick per simulated millisecond."""
 
     def __init__(self, *, baud: int = 115200, t0_s: float = 0.0,
-                 sink: Optional[Callable[[np.ndarray], None]] = None, driven=None,
-                 sync: bool = True, record: bool = False, lib_path: Optional[Path] = None):
+                 sink: Optional[Callable[[IntArray], None]] = None, driven: Optional[Participant] = None,
+                 sync: bool = True, record: bool = False, lib_path: Optional[Path] = None) -> None:
         self.lib, self._tmpdir = _load(Path(lib_path) if lib_path else build_host_library())
         self.lib.falco_fw_init()
         self._master, self._slave = os.openpty()
@@ -122,7 +127,7 @@ class Msp430Emulator:
         self._deferred = False                   # inside advance_to: pty sync at its end
         self._expect = 0                         # bytes the slave's queue will hold then
         self._pwm_writes = self.lib.falco_fw_host_pwm_writes()
-        self._duties = np.zeros(N_VALVES, dtype=np.int32)
+        self._duties: IntArray = np.zeros(N_VALVES, dtype=np.int32)
         self.bytes_in = 0
         self.bytes_out = 0
         self.bytes_lost = 0
@@ -145,7 +150,7 @@ class Msp430Emulator:
         return int(self.lib.falco_fw_duty(valve))
 
     @property
-    def duties(self) -> np.ndarray:
+    def duties(self) -> IntArray:
         return self._duties.copy()
 
     @property
@@ -162,7 +167,8 @@ class Msp430Emulator:
 
     @property
     def arm_warning_s(self) -> float:
-        return self.lib.falco_fw_host_arm_warning_ms() * 1e-3
+        ms: int = self.lib.falco_fw_host_arm_warning_ms()
+        return ms * 1e-3
 
     @property
     def arm_key(self) -> int:
@@ -171,7 +177,7 @@ class Msp430Emulator:
     def stat(self, name: str) -> int:
         return int(self.lib.falco_fw_stat(STATS.index(name)))
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, int]:
         return {n: self.stat(n) for n in STATS}
 
     def set_adc(self, channel: int, counts: int) -> None:
@@ -324,7 +330,7 @@ class Msp430Emulator:
         self.sync = False
         t0 = time.monotonic() - self._t
 
-        def run():
+        def run() -> None:
             while not self._stop.is_set():
                 self.advance_to(time.monotonic() - t0)
                 time.sleep(0.0005)
@@ -342,10 +348,10 @@ class Msp430Emulator:
             self.closed = True
             self._finalizer()
 
-    def __enter__(self):
+    def __enter__(self) -> Msp430Emulator:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 

@@ -11,9 +11,11 @@ fast. A SimClock participant: its timers run as simulated time passes.
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
+
+from falco_fsw.messages import IntArray
 
 __all__ = ["InProcessMsp430"]
 
@@ -23,8 +25,8 @@ class InProcessMsp430:
     ``supply()`` the supply pressure, Pa (NaN when not modelled)."""
 
     def __init__(self, n_valves: int, *, arm_key: int, arm_warning_s: float, failsafe_s: float,
-                 now: Callable[[], float], sink: Callable[[np.ndarray], None],
-                 supply: Optional[Callable[[], float]] = None):
+                 now: Callable[[], float], sink: Callable[[IntArray], None],
+                 supply: Optional[Callable[[], float]] = None) -> None:
         self.n = int(n_valves)
         self.arm_key = int(arm_key)
         self.arm_warning_s = float(arm_warning_s)
@@ -32,7 +34,7 @@ class InProcessMsp430:
         self._now = now
         self._sink = sink
         self._supply = supply
-        self.duties = np.zeros(self.n, dtype=np.int32)
+        self.duties: IntArray = np.zeros(self.n, dtype=np.int32)
         self._zero = tuple([0] * self.n)
         self._applied: tuple[int, ...] = self._zero
         self._armed_at: Optional[float] = None        # arming: when the warning ends
@@ -55,7 +57,7 @@ class InProcessMsp430:
             self._apply(self._zero)
 
     # ------------------------------------------------------------- the link
-    def command(self, duty_counts) -> None:
+    def command(self, duty_counts: IntArray | Sequence[int]) -> None:
         if self.cut:
             return
         self._heard()
@@ -89,7 +91,7 @@ class InProcessMsp430:
         self._apply(self._zero)
         return 0
 
-    def poll(self) -> list:
+    def poll(self) -> list[object]:
         return []
 
     @property

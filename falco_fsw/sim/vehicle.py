@@ -36,9 +36,15 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
+
+from falco_fsw.messages import FloatArray
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
+    from falco_fsw.sim.imu_noise import ImuTruth
 
 __all__ = ["Vehicle", "MotorCurve", "GustModel", "euler_from_quat", "quat_from_euler",
            "dcm_from_quat", "AttitudeOnly"]
@@ -57,7 +63,7 @@ def quat_from_euler(phi: float, theta: float, psi: float) -> tuple[float, float,
             cf * ct * sp - sf * st * cp)
 
 
-def dcm_from_quat(q: Sequence[float]) -> np.ndarray:
+def dcm_from_quat(q: Sequence[float]) -> FloatArray:
     """C (3x3) with v_J = C v_B; C = R_B^J of eq. (12)."""
     w, x, y, z = q
     return np.array([
@@ -118,7 +124,7 @@ class GustModel:
 
     _BLOCK = 4096
 
-    def __init__(self, std_mps: float, tau_s: float, dt_s: float, seed: int):
+    def __init__(self, std_mps: float, tau_s: float, dt_s: float, seed: int | np.random.SeedSequence) -> None:
         self.a = math.exp(-dt_s / tau_s)
         self.b = std_mps * math.sqrt(1.0 - self.a * self.a)
         self.rng = np.random.default_rng(seed)
@@ -152,11 +158,11 @@ class AttitudeOnly:
 class Vehicle:
     """Rigid-body flight of the vehicle; see the module docstring for the model."""
 
-    def __init__(self, cfg, *, seed: int = 0, dt_s: float = 1e-3,
+    def __init__(self, cfg: Config, *, seed: int | np.random.SeedSequence = 0, dt_s: float = 1e-3,
                  attitude_only: Optional[AttitudeOnly] = None,
-                 initial_euler: Optional[Sequence[float]] = None,
-                 initial_omega: Optional[Sequence[float]] = None,
-                 steady_wind: Optional[bool] = None):
+                 initial_euler: Optional[Sequence[float] | FloatArray] = None,
+                 initial_omega: Optional[Sequence[float] | FloatArray] = None,
+                 steady_wind: Optional[bool] = None) -> None:
         self.cfg = cfg
         self.dt = float(dt_s)
         a, env = cfg.aero, cfg.environment
@@ -237,7 +243,8 @@ class Vehicle:
         return self.m0 - burnt - self.extra_mass_loss
 
     # --------------------------------------------------------------- dynamics
-    def _deriv(self, t: float, s, m: float):
+    def _deriv(self, t: float, s: Sequence[float], m: float
+               ) -> tuple[tuple[float, ...], tuple[float, float, float]]:
         """ds/dt; also returns the non-gravitational force in body axes (for the IMU)."""
         px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = s
         # C = R_B^J from the quaternion (eq. 12)
@@ -373,22 +380,26 @@ class Vehicle:
     # ------------------------------------------------------------------ truth
     @property
     def quat(self) -> tuple[float, float, float, float]:
-        return tuple(self.s[6:10])
+        s = self.s
+        return (s[6], s[7], s[8], s[9])
 
     def euler(self) -> tuple[float, float, float]:
         return euler_from_quat(self.s[6:10])
 
     @property
     def omega_body(self) -> tuple[float, float, float]:
-        return tuple(self.s[10:13])
+        s = self.s
+        return (s[10], s[11], s[12])
 
     @property
     def position(self) -> tuple[float, float, float]:
-        return tuple(self.s[0:3])
+        s = self.s
+        return (s[0], s[1], s[2])
 
     @property
     def velocity(self) -> tuple[float, float, float]:
-        return tuple(self.s[3:6])
+        s = self.s
+        return (s[3], s[4], s[5])
 
     @property
     def altitude(self) -> float:
@@ -450,7 +461,7 @@ class Vehicle:
         d, _ = self.accelerations()
         return d[3], d[4], d[5]
 
-    def imu_truth(self):
+    def imu_truth(self) -> ImuTruth:
         from falco_fsw.sim.imu_noise import ImuTruth
         _, f = self.accelerations()
         return ImuTruth(t_s=self.t, euler_rad=np.array(self.euler()),

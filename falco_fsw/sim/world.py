@@ -9,18 +9,25 @@ moment through the nozzle geometry of cfg.rcs.nozzles (force d_i T_i at r_i).
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
 
 from falco_fsw.gnc.valve_curve import ValveCurve
+from falco_fsw.messages import FloatArray, IntArray
 from falco_fsw.sim.gas import RcsSupply
 from falco_fsw.sim.vehicle import AttitudeOnly, Vehicle
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from falco_fsw.config import Config, Nozzle
+    from falco_fsw.sim.imu_noise import ImuTruth
 
 __all__ = ["World", "nozzle_matrices", "seeds"]
 
 
-def nozzle_matrices(nozzles) -> tuple[np.ndarray, np.ndarray]:
+def nozzle_matrices(nozzles: Sequence[Nozzle]) -> tuple[FloatArray, FloatArray]:
     """(D, B): body force D @ T and body torque B @ T of per-nozzle thrusts T (eq. 31)."""
     D = np.array([nz.direction for nz in nozzles], dtype=float).T
     r = np.array([nz.position_m for nz in nozzles], dtype=float)
@@ -37,15 +44,15 @@ class FlightStats:
     """
     __slots__ = ("apogee_m", "apogee_t", "deviation_at_apogee", "max_speed", "max_accel", "max_accel_t")
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.apogee_m = 0.0
-        self.apogee_t = None
-        self.deviation_at_apogee = None
+        self.apogee_t: Optional[float] = None
+        self.deviation_at_apogee: Optional[float] = None
         self.max_speed = 0.0
         self.max_accel = 0.0
-        self.max_accel_t = None
+        self.max_accel_t: Optional[float] = None
 
-    def observe(self, v, vx0: float, vy0: float, vz0: float, dt: float) -> None:
+    def observe(self, v: Vehicle, vx0: float, vy0: float, vz0: float, dt: float) -> None:
         s = v.s
         if s[0] > self.apogee_m:
             self.apogee_m = s[0]
@@ -63,10 +70,11 @@ class FlightStats:
 
 
 class World:
-    def __init__(self, cfg, seed: int = 0, *, attitude_only: Optional[AttitudeOnly] = None,
-                 initial_euler: Optional[Sequence[float]] = None,
-                 initial_omega: Optional[Sequence[float]] = None,
-                 parachute: bool = True, dt_s: float = 1e-3):
+    def __init__(self, cfg: Config, seed: int | np.random.SeedSequence = 0, *,
+                 attitude_only: Optional[AttitudeOnly] = None,
+                 initial_euler: Optional[Sequence[float] | FloatArray] = None,
+                 initial_omega: Optional[Sequence[float] | FloatArray] = None,
+                 parachute: bool = True, dt_s: float = 1e-3) -> None:
         self.cfg = cfg
         self.dt = dt_s
         self.vehicle = Vehicle(cfg, seed=seed, dt_s=dt_s, attitude_only=attitude_only,
@@ -77,8 +85,8 @@ class World:
         self.D, self.B = nozzle_matrices(cfg.rcs.nozzles)
         self.table_max_n = float(max(cfg.rcs.valve_curve.thrust_n))
         self.pwm_max = cfg.rcs.valve_curve.pwm_max_counts
-        self.duties = np.zeros(self.n, dtype=np.int32)
-        self._full = np.zeros(self.n)             # thrust per valve at full regulated pressure
+        self.duties: IntArray = np.zeros(self.n, dtype=np.int32)
+        self._full: FloatArray = np.zeros(self.n)  # thrust per valve at full regulated pressure
         self._opening = 0.0
         self._f_full = (0.0, 0.0, 0.0)
         self._tau_full = (0.0, 0.0, 0.0)
@@ -89,7 +97,7 @@ class World:
         self.stats = FlightStats()
 
     # ----------------------------------------------------------------- valves
-    def apply_duties(self, duty_counts) -> None:
+    def apply_duties(self, duty_counts: ArrayLike) -> None:
         d = np.asarray(duty_counts, dtype=float).reshape(-1)
         if d.shape[0] != self.n or not np.all(np.isfinite(d)):
             # the MSP430 would reject such a frame and fail safe: valves shut
@@ -118,7 +126,7 @@ class World:
         self.vehicle.rcs_tau = (t[0] * ratio, t[1] * ratio, t[2] * ratio)
 
     @property
-    def applied_thrusts(self) -> np.ndarray:
+    def applied_thrusts(self) -> FloatArray:
         """Per-valve thrust now, N (valve curve × supply pressure)."""
         return self._full * self.supply.thrust_ratio(self.vehicle.t)
 
@@ -148,7 +156,7 @@ class World:
     def t(self) -> float:
         return self.vehicle.t
 
-    def imu_truth(self):
+    def imu_truth(self) -> ImuTruth:
         return self.vehicle.imu_truth()
 
 
