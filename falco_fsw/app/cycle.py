@@ -1,6 +1,8 @@
 """The control cycle with the GNC of the paper, built from the configuration alone."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Callable
+
 from falco_fsw.flight.cycle import ControlCycle
 from falco_fsw.flight.ports import ImuPort, ValvePort
 from falco_fsw.gnc.allocation import ThrustAllocator
@@ -8,10 +10,13 @@ from falco_fsw.gnc.control import AttitudeController
 from falco_fsw.gnc.estimator import AttitudeEKF
 from falco_fsw.gnc.valve_curve import ValveCurve
 
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
+
 __all__ = ["build_cycle", "cycle_factory"]
 
 
-def build_cycle(cfg, imu: ImuPort, valves: ValvePort) -> ControlCycle:
+def build_cycle(cfg: Config, imu: ImuPort, valves: ValvePort) -> ControlCycle:
     """IMU port -> EKF (estimator.filter) -> PD/P controllers (eq. 44-49) -> allocator
     (eq. 50-52) -> valve curve -> valve port."""
     return ControlCycle(cfg, imu, valves, estimator=AttitudeEKF.from_config(cfg),
@@ -20,6 +25,6 @@ def build_cycle(cfg, imu: ImuPort, valves: ValvePort) -> ControlCycle:
                         valve_curve=ValveCurve.from_config(cfg.rcs.valve_curve))
 
 
-def cycle_factory(cfg):
+def cycle_factory(cfg: Config) -> Callable[[ImuPort, ValvePort], ControlCycle]:
     """``make_cycle(imu, valves)`` for flight/mission.FlightMission."""
     return lambda imu, valves: build_cycle(cfg, imu, valves)

@@ -9,17 +9,22 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 from falco_fsw.app.cycle import cycle_factory
 from falco_fsw.app.imu import open_imu
 from falco_fsw.app.link import open_link
 from falco_fsw.drivers.gpio import GpioError, GpioInput
-from falco_fsw.drivers.imu import ImuDriverError
+from falco_fsw.drivers.imu import ImuDriver, ImuDriverError
+from falco_fsw.drivers.valve_link import ValveLink
 from falco_fsw.flight.arming import ControlSocket, KeySwitch
 from falco_fsw.flight.clock import MonotonicClock
+from falco_fsw.flight.imu_port import DriverImuPort
 from falco_fsw.flight.mission import FlightMission, RequestSource
 from falco_fsw.flight.service import Notifier
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
 
 __all__ = ["HardwareError", "RocketParts", "open_rocket", "build_mission"]
 
@@ -30,16 +35,16 @@ class HardwareError(RuntimeError):
 
 @dataclass
 class RocketParts:
-    imu: object
-    driver: object
-    link: object
-    sources: list = field(default_factory=list)
+    imu: DriverImuPort
+    driver: ImuDriver
+    link: ValveLink
+    sources: list[RequestSource] = field(default_factory=list)
     umbilical: Optional[Callable[[], Optional[bool]]] = None
-    closers: list = field(default_factory=list)
-    notes: list = field(default_factory=list)
+    closers: list[Callable[[], None]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
 
-def open_rocket(cfg) -> RocketParts:
+def open_rocket(cfg: Config) -> RocketParts:
     try:
         imu, drv = open_imu(cfg, False)
     except (ImuDriverError, OSError) as exc:
@@ -84,7 +89,7 @@ def open_rocket(cfg) -> RocketParts:
     return parts
 
 
-def build_mission(cfg, parts: RocketParts, *, notifier: Notifier, log_dir: Optional[str],
+def build_mission(cfg: Config, parts: RocketParts, *, notifier: Notifier, log_dir: Optional[str],
                   say: Callable[[str], None]) -> FlightMission:
     mission = FlightMission(cfg, clock=MonotonicClock(spin_s=cfg.flight.wakeup_spin_s), imu=parts.imu,
                             link=parts.link, arm_key=cfg.link.arm_key, make_cycle=cycle_factory(cfg),

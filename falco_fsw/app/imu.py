@@ -14,23 +14,27 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
-from falco_fsw.drivers.imu import I2cImuDriver, ImuDriver, ImuDriverError, paper_rotation
+from falco_fsw.drivers.imu import I2cBus, I2cImuDriver, ImuDriver, ImuDriverError, paper_rotation
 from falco_fsw.flight.imu_port import DriverImuPort
+from falco_fsw.flight.ports import Clock
 from falco_fsw.sim.bno055_chip import BNO055Chip
 from falco_fsw.sim.fake_smbus import FakeSMBus
-from falco_fsw.sim.imu_chip import ChipModel
+from falco_fsw.sim.imu_chip import ChipClock, ChipModel
 from falco_fsw.sim.imu_noise import ImuNoiseModel, ImuTruth
 from falco_fsw.sim.mpu6050_chip import MPU6050Chip
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Config, Imu
 
 __all__ = ["SimImuRig", "make_i2c_driver", "open_imu", "imu_port", "build_sim_imu", "build_i2c_imu_port",
            "PadClock"]
 
 
-def make_i2c_driver(imu_cfg, bus, sleep: Optional[Callable[[float], None]] = None) -> I2cImuDriver:
+def make_i2c_driver(imu_cfg: Imu, bus: I2cBus, sleep: Optional[Callable[[float], None]] = None) -> I2cImuDriver:
     """The driver ``imu_cfg.model`` names (bno055 | mpu6050), on an open bus. Not
     started: call ``begin()``."""
     from falco_fsw.drivers.bno055 import BNO055
@@ -43,7 +47,7 @@ def make_i2c_driver(imu_cfg, bus, sleep: Optional[Callable[[float], None]] = Non
     raise ValueError(f"imu.model {imu_cfg.model!r} is not an I2C chip (bno055 or mpu6050)")
 
 
-def imu_port(cfg, driver: ImuDriver, time_fn: Optional[Callable[[], float]] = None) -> DriverImuPort:
+def imu_port(cfg: Config, driver: ImuDriver, time_fn: Optional[Callable[[], float]] = None) -> DriverImuPort:
     """The flight's IMU port over a started driver. The pad alignment keeps out of its
     average the samples the state machine's liftoff detector counts."""
     kw = {} if time_fn is None else {"time_fn": time_fn}
@@ -59,7 +63,7 @@ class SimImuRig:
     address: int
 
 
-def build_sim_imu(cfg, source: Callable[[], ImuTruth], clock: Any, sleep: Callable[[float], None], *,
+def build_sim_imu(cfg: Config, source: Callable[[], ImuTruth], clock: ChipClock, sleep: Callable[[float], None], *,
                   chip_id: Optional[int] = None, absent: bool = False, begin: bool = True,
                   time_fn: Optional[Callable[[], float]] = None) -> SimImuRig:
     """``clock`` (now()) times the chip; ``sleep`` is how the driver waits during its
@@ -69,10 +73,12 @@ def build_sim_imu(cfg, source: Callable[[], ImuTruth], clock: Any, sleep: Callab
     chip: ChipModel
     if imu_cfg.model == "bno055":
         address = imu_cfg.bno055.address
-        chip = BNO055Chip(source, clock, imu_cfg.mounting, **({} if chip_id is None else {"chip_id": chip_id}))
+        chip = (BNO055Chip(source, clock, imu_cfg.mounting) if chip_id is None
+                else BNO055Chip(source, clock, imu_cfg.mounting, chip_id=chip_id))
     elif imu_cfg.model == "mpu6050":
         address = imu_cfg.mpu6050.address
-        chip = MPU6050Chip(source, clock, imu_cfg.mounting, **({} if chip_id is None else {"who_am_i": chip_id}))
+        chip = (MPU6050Chip(source, clock, imu_cfg.mounting) if chip_id is None
+                else MPU6050Chip(source, clock, imu_cfg.mounting, who_am_i=chip_id))
     else:
         raise ValueError(f"imu.model {imu_cfg.model!r} has no simulated I2C chip")
     if not absent:
@@ -90,7 +96,7 @@ class PadClock:
     flight's clock. The BNO055's 650 ms resets are waited out on the pad, as they are
     on the real rocket before the flight loop starts."""
 
-    def __init__(self, flight_clock, pad_s: float = 10.0):
+    def __init__(self, flight_clock: Clock, pad_s: float = 10.0) -> None:
         self.flight_clock = flight_clock
         self.t = -float(pad_s)
         self.on_pad = True
@@ -106,7 +112,8 @@ class PadClock:
         self.on_pad = False
 
 
-def build_i2c_imu_port(cfg, clock, source: Callable[[], ImuTruth], *, attitude_only: bool = False) -> SimImuRig:
+def build_i2c_imu_port(cfg: Config, clock: Clock, source: Callable[[], ImuTruth], *,
+                       attitude_only: bool = False) -> SimImuRig:
     """The SIL's I2C IMU: ``cfg.imu.model``'s chip fed by ``source`` (the world's
     noisy truth), the real driver started on the pad, a raw chip aligned there over
     ``imu.alignment_samples`` loop periods; then handed over to the flight clock."""
@@ -126,7 +133,7 @@ def build_i2c_imu_port(cfg, clock, source: Callable[[], ImuTruth], *, attitude_o
     return rig
 
 
-def _pad_source(cfg, seed: int = 1) -> Callable[[], ImuTruth]:
+def _pad_source(cfg: Config, seed: int = 1) -> Callable[[], ImuTruth]:
     """A rocket standing on the pad, slightly tilted, through the eq. (53) noise model."""
     noise = ImuNoiseModel.from_config(cfg, seed)
     q = np.array([0.0, math.radians(2.0), math.radians(-1.0)])
@@ -138,7 +145,7 @@ def _pad_source(cfg, seed: int = 1) -> Callable[[], ImuTruth]:
     return source
 
 
-def open_imu(cfg, sim: bool, *, sim_chip_id: Optional[int] = None,
+def open_imu(cfg: Config, sim: bool, *, sim_chip_id: Optional[int] = None,
              sim_absent: bool = False) -> tuple[DriverImuPort, ImuDriver]:
     """(port, driver) of the configured IMU, started. Raises ImuDriverError (ChipIdError)
     with a message naming bus, address and IDs."""

@@ -6,18 +6,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Optional
-
-import numpy as np
+from typing import TYPE_CHECKING, Callable, Optional
 
 from falco_fsw.drivers.valve_link import ValveLink
-from falco_fsw.sim.clock import SimClock
+from falco_fsw.messages import IntArray
+from falco_fsw.sim.clock import Participant, SimClock
 from falco_fsw.sim.msp430 import Msp430Emulator
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Link
 
 __all__ = ["open_link", "EmulatedLink", "emulated_link", "open_bench_link"]
 
 
-def open_link(link_cfg, url: Optional[str] = None, *, clock: Optional[Callable[[], float]] = None) -> ValveLink:
+def open_link(link_cfg: Link, url: Optional[str] = None, *,
+              clock: Optional[Callable[[], float]] = None) -> ValveLink:
     """The MSP430 on its UART (``url`` or link.port), with the configured key and
     pressure-sensor scale; ``clock`` times its frames (time.monotonic by default)."""
     return ValveLink.from_config(link_cfg, url, **({} if clock is None else {"clock": clock}))
@@ -38,8 +41,8 @@ class EmulatedLink:
         self.emulator.close()
 
 
-def emulated_link(link_cfg, clock: Optional[SimClock] = None, *,
-                  sink: Optional[Callable[[np.ndarray], None]] = None, driven: Any = None,
+def emulated_link(link_cfg: Link, clock: Optional[SimClock] = None, *,
+                  sink: Optional[Callable[[IntArray], None]] = None, driven: Optional[Participant] = None,
                   record: bool = False, lib_path: Optional[Path] = None) -> EmulatedLink:
     """ValveLink (real pyserial on the pty's slave side) -> Msp430Emulator (the C core),
     a participant of ``clock`` (a new SimClock when None). ``sink`` receives every change
@@ -55,7 +58,8 @@ def emulated_link(link_cfg, clock: Optional[SimClock] = None, *,
     return EmulatedLink(link, emu, clock)
 
 
-def open_bench_link(link_cfg, *, port: Optional[str] = None, sim: bool = False):
+def open_bench_link(link_cfg: Link, *, port: Optional[str] = None, sim: bool = False
+                    ) -> tuple[ValveLink, Optional[Callable[[], None]], Callable[[], None], str]:
     """(link, pump, close, label) for `falco bench link` and `falco check`. ``sim``: the
     emulator in lock step with a simulated clock, whose time the pump advances by 1 ms
     (round trips are then in simulated wire time: the UART's byte times and the

@@ -11,6 +11,7 @@ into a FlightRun, so `falco log plot` draws it with sim/plots.py's own functions
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
 
@@ -18,16 +19,19 @@ from falco_fsw.flight import flightlog
 from falco_fsw.flight.state_machine import Mode
 from falco_fsw.sim.flightrun import FlightRun
 
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
+
 __all__ = ["run_from_log"]
 
 
-def _events_rcs(events):
+def _events_rcs(events: Sequence[flightlog.JsonDict]) -> tuple[Optional[float], Optional[float]]:
     on = next((e["t_s"] for e in events if e.get("kind") == "transition" and e.get("to_mode") == "RCS"), None)
     off = next((e["t_s"] for e in events if e.get("kind") == "transition" and e.get("from_mode") == "RCS"), None)
     return on, off
 
 
-def run_from_log(d: flightlog.FlightLogData, cfg=None):
+def run_from_log(d: flightlog.FlightLogData, cfg: Optional[Config] = None) -> FlightRun:
     cyc = d.table("cycle")
     n = sum(1 for f in d.fields["cycle"] if f.startswith("thrust") and f.endswith("_n"))
     on, off = _events_rcs(d.events)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional
+from typing import TYPE_CHECKING, Any, Callable, Literal, Optional, Sequence
 
 import numpy as np
 
@@ -40,6 +40,12 @@ from falco_fsw.sim.flightrun import FlightRun
 from falco_fsw.sim.imu_noise import ImuNoiseModel, SimImuPort
 from falco_fsw.sim.vehicle import AttitudeOnly
 from falco_fsw.sim.world import World, seeds
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
+    from falco_fsw.config import Config
+    from falco_fsw.flight.mission import MissionEvent
 
 __all__ = ["SCENARIOS", "fly", "run_scenario", "FIG16_C1", "FIG16_C2", "FLIGHT_TAIL_S"]
 
@@ -65,12 +71,13 @@ class _Recorder:
     """Appends one row per control cycle: the world's truth next to the cycle's record,
     on the world's time axis (``world_time()`` None: not flying yet, nothing recorded)."""
 
-    def __init__(self, world: World, n: int, world_time, mode=lambda: -1):
+    def __init__(self, world: World, n: int, world_time: Callable[[float], Optional[float]],
+                 mode: Callable[[], int] = lambda: -1) -> None:
         self.world = world
         self.n = n
         self.world_time = world_time
         self.mode = mode
-        self.s: dict[str, list] = {k: [] for k in _KEYS}
+        self.s: dict[str, list[float]] = {k: [] for k in _KEYS}
         self.applied: list[list[float]] = [[] for _ in range(n)]
         self.commanded: list[list[float]] = [[] for _ in range(n)]
         self.duty: list[list[int]] = [[] for _ in range(n)]
@@ -108,7 +115,7 @@ class _Recorder:
             self.commanded[i].append(float(rec.thrust_n[i]))
             self.duty[i].append(int(rec.duty_counts[i]))
 
-    def series(self) -> dict:
+    def series(self) -> dict[str, NDArray[Any]]:
         out = {k: np.asarray(v) for k, v in self.s.items()}
         out["thrust_applied"] = np.asarray(self.applied).T.reshape(-1, self.n)          # (cycles, n)
         out["thrust_commanded"] = np.asarray(self.commanded).T.reshape(-1, self.n)
@@ -116,7 +123,7 @@ class _Recorder:
         return out
 
 
-def fly(cfg, scenario: str = "paper-flight", *, seed: int = 1, rcs: bool = True,
+def fly(cfg: Config, scenario: str = "paper-flight", *, seed: int = 1, rcs: bool = True,
         log_dir: Optional[str] = None, log_name: Optional[str] = None,
         valves: Optional[str] = None) -> FlightRun:
     """Fly one scenario once; ``rcs`` False keeps the valves shut throughout. A
@@ -134,7 +141,7 @@ def sil_valves(cfg_value: str) -> str:
     return "emulator" if cfg_value == "emulator" else "in-process"
 
 
-def _fly_mission(cfg, seed: int, rcs: bool, log_dir: Optional[str], log_name: Optional[str],
+def _fly_mission(cfg: Config, seed: int, rcs: bool, log_dir: Optional[str], log_name: Optional[str],
                  valves: str) -> FlightRun:
     duration = cfg.rcs.window.off_after_liftoff_s + FLIGHT_TAIL_S
     said: list[str] = []
@@ -166,17 +173,18 @@ def _fly_mission(cfg, seed: int, rcs: bool, log_dir: Optional[str], log_name: Op
     return run
 
 
-def _event_time(events: list[dict], to_mode: str, key: str = "t_s") -> Optional[float]:
+def _event_time(events: Sequence[MissionEvent], to_mode: str,
+                key: Literal["t_s", "liftoff_s"] = "t_s") -> Optional[float]:
     return next((e[key] for e in events if e.get("kind") == "transition" and e.get("to_mode") == to_mode), None)
 
 
-def _at(series: np.ndarray, t: np.ndarray, t0: Optional[float]) -> Optional[float]:
+def _at(series: NDArray[Any], t: NDArray[Any], t0: Optional[float]) -> Optional[float]:
     if t0 is None or t.size == 0 or t0 < t[0] or t0 > t[-1]:
         return None
     return float(np.interp(t0, t, series))
 
 
-def _summarise_flight(cfg, sil: SilFlight, run: FlightRun, said: list[str]) -> dict:
+def _summarise_flight(cfg: Config, sil: SilFlight, run: FlightRun, said: list[str]) -> dict[str, Any]:
     m = sil.mission
     v = sil.world.vehicle
     st = sil.world.stats
@@ -228,21 +236,21 @@ class _BenchValves:
     """The figure-16 bench's valve port: straight into the world's valves, open from
     ``open_from_s`` on the bench's clock (there is no mission: no liftoff to see)."""
 
-    def __init__(self, world: World, clock: SimClock, open_from_s: float, enabled: bool):
+    def __init__(self, world: World, clock: SimClock, open_from_s: float, enabled: bool) -> None:
         self.world, self.clock, self.open_from_s, self.enabled = world, clock, open_from_s, enabled
 
     @property
     def open(self) -> bool:
         return self.enabled and self.clock.now() >= self.open_from_s - 1e-9
 
-    def command(self, duty_counts) -> None:
+    def command(self, duty_counts: ArrayLike) -> None:
         self.world.apply_duties(duty_counts)
 
     def shut(self) -> None:
         self.world.shut()
 
 
-def _fly_fig16(cfg, seed: int, rcs: bool) -> FlightRun:
+def _fly_fig16(cfg: Config, seed: int, rcs: bool) -> FlightRun:
     world_seed, imu_seed = seeds(seed)
     q0 = np.radians(FIG16_INITIAL_EULER_DEG)
     omega0 = W_eta(q0) @ np.radians(FIG16_INITIAL_RATES_DPS)      # eq. (20)
@@ -281,7 +289,7 @@ def _fly_fig16(cfg, seed: int, rcs: bool) -> FlightRun:
     return run
 
 
-def run_scenario(cfg, scenario: str = "paper-flight", *, seed: int = 1, no_rcs_only: bool = False,
+def run_scenario(cfg: Config, scenario: str = "paper-flight", *, seed: int = 1, no_rcs_only: bool = False,
                  log_dir: Optional[str] = None) -> dict[str, FlightRun]:
     """The flights of a scenario: {"no_rcs": ..., "rcs": ...} (only "no_rcs" if asked);
     with ``log_dir`` each paper-flight is logged there as flight_<label>.flog."""

@@ -29,9 +29,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Optional
-
-import numpy as np
+from typing import TYPE_CHECKING, Callable, Iterable, Mapping, Optional
 
 from falco_fsw.app.cycle import cycle_factory
 from falco_fsw.app.imu import SimImuRig, build_sim_imu
@@ -42,11 +40,15 @@ from falco_fsw.flight.cycle import CycleRecord
 from falco_fsw.flight.mission import FlightMission
 from falco_fsw.flight.ports import ImuPort, ValveLinkPort
 from falco_fsw.flight.service import Notifier
+from falco_fsw.messages import IntArray
 from falco_fsw.sim.clock import SimClock
 from falco_fsw.sim.imu_noise import ImuNoiseModel, SimImuPort
 from falco_fsw.sim.msp430 import Msp430Emulator
 from falco_fsw.sim.msp430_model import InProcessMsp430
 from falco_fsw.sim.world import World, seeds
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Config, Link
 
 __all__ = ["SilFaults", "IgnitionHold", "Msp430Probe", "PacedClock", "SilFlight", "build_sil", "TRUTH_FIELDS",
            "VALVE_PATHS"]
@@ -67,15 +69,15 @@ class SilFaults:
     link_loss_at: Optional[float] = None
     freeze_at: Optional[float] = None
     freeze_s: float = 1.0
-    log: list = field(default_factory=list)
-    times: dict = field(default_factory=dict)   # when each fault was really injected (loop time)
+    log: list[str] = field(default_factory=list)
+    times: dict[str, float] = field(default_factory=dict)   # when each fault was really injected (loop time)
 
 
 class IgnitionHold:
     """SimClock participant: the world waits on the pad until ignition, then flies with
     its own time starting at 0 (the motor curve is indexed from ignition)."""
 
-    def __init__(self, world: World):
+    def __init__(self, world: World) -> None:
         self.world = world
         self.ignition_t: Optional[float] = None
 
@@ -95,15 +97,15 @@ class Msp430Probe:
     """What the valves really got: every change of the duties the MSP430 applied, with its
     time, and whether the core's failsafe flag was up when it shut."""
 
-    def __init__(self, sink: Callable[[np.ndarray], None], now: Callable[[], float],
-                 failsafe: Callable[[], bool]):
+    def __init__(self, sink: Callable[[IntArray], None], now: Callable[[], float],
+                 failsafe: Callable[[], bool]) -> None:
         self.changes: list[tuple[float, tuple[int, ...]]] = []
         self.failsafe_times: list[float] = []
         self._sink = sink
         self._now = now
         self._failsafe = failsafe
 
-    def __call__(self, duties) -> None:
+    def __call__(self, duties: IntArray) -> None:
         self._sink(duties)
         t = self._now()
         d = tuple(int(v) for v in duties)
@@ -133,7 +135,7 @@ class PacedClock:
     real-time properties (log sync period, MSP430 failsafe in wall time) can be observed
     from outside the process."""
 
-    def __init__(self, clock: SimClock):
+    def __init__(self, clock: SimClock) -> None:
         self.clock = clock
         self.origin: Optional[tuple[float, float]] = None
 
@@ -157,7 +159,7 @@ class SupplyAdc:
     """SimClock participant after the world: the supply pressure into the emulated
     MSP430's ADC channels, through the inverse of the config's sensor scale."""
 
-    def __init__(self, world: World, emulator: Msp430Emulator, link_cfg):
+    def __init__(self, world: World, emulator: Msp430Emulator, link_cfg: Link) -> None:
         self.world, self.emulator = world, emulator
         self.zero, self.pa_per_count = link_cfg.pressure_zero_counts, link_cfg.pressure_pa_per_count
 
@@ -197,10 +199,10 @@ class SilFlight:
         return self.clock.now() + 10.0 + cfg.flight.arm_timeout_s + cfg.flight.landed_timeout_s
 
 
-def _truth_fn(clock: SimClock, hold: IgnitionHold, world: World) -> Callable[[], tuple]:
+def _truth_fn(clock: SimClock, hold: IgnitionHold, world: World) -> Callable[[], tuple[float, ...]]:
     v = world.vehicle
 
-    def truth() -> tuple:
+    def truth() -> tuple[float, ...]:
         t = clock.now()
         e = v.euler()
         w = v.omega_body
@@ -219,7 +221,7 @@ class _Operator:
     launch button once the MSP430 is armed, the pacing, the echo of an outside MSP430's
     duties, and the fault injections."""
 
-    def __init__(self, sil: SilFlight, *, pad_s: float, pace: str, echo: bool):
+    def __init__(self, sil: SilFlight, *, pad_s: float, pace: str, echo: bool) -> None:
         self.sil, self.pad_s, self.pace, self.echo = sil, pad_s, pace, echo
 
     def __call__(self, rec: CycleRecord) -> None:
@@ -254,12 +256,12 @@ class _Operator:
             clock.advance(f.freeze_s)                    # the loop hangs; the world and the MSP430 do not
 
 
-def build_sil(cfg, *, seed: int = 1, log_dir: Optional[str] = None, log_name: Optional[str] = None,
+def build_sil(cfg: Config, *, seed: int = 1, log_dir: Optional[str] = None, log_name: Optional[str] = None,
               valves: str = "emulator", rcs: bool = True, arm_at_s: float = 0.5, pad_s: float = 1.0,
               faults: Optional[SilFaults] = None, say: Callable[[str], None] = print,
               notifier: Optional[Notifier] = None, pace: str = "none", valve_port: Optional[str] = None,
               gc_guard: bool = False, observers: Iterable[Callable[[CycleRecord], None]] = (),
-              stop_when_landed: bool = True, meta: Optional[dict[str, Any]] = None,
+              stop_when_landed: bool = True, meta: Optional[Mapping[str, object]] = None,
               record: bool = True) -> SilFlight:
     """A FlightMission flying the simulated world; fly it with ``.run()``.
     ``valves``: "emulator" or "in-process" (ignored with ``valve_port``). ``rcs`` False
@@ -319,7 +321,7 @@ def build_sil(cfg, *, seed: int = 1, log_dir: Optional[str] = None, log_name: Op
         rig = build_sim_imu(cfg, lambda: noise.corrupt(world.imu_truth()), clock.now, clock.advance)
         imu = rig.port
         imu_name = rig.driver.describe()
-    info = {"sim": True, "seed": seed, "link": path, "imu": imu_name, "rcs": rcs}
+    info: dict[str, object] = {"sim": True, "seed": seed, "link": path, "imu": imu_name, "rcs": rcs}
     info.update(meta or {})
     operator_ref: list[_Operator] = []
     mission = FlightMission(cfg, clock=pacer if pace != "none" else clock, imu=imu, link=link, arm_key=cfg.link.arm_key,
