@@ -21,12 +21,21 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from falco_fsw.commands import output_dir
 from falco_fsw.gnc.model import omega_from_qdot
-from falco_fsw.messages import ImuSample
+from falco_fsw.messages import FloatArray, ImuSample, IntArray
+
+if TYPE_CHECKING:
+    import argparse
+
+    from numpy.typing import ArrayLike, NDArray
+
+    from falco_fsw.config import Config
+    from falco_fsw.sim.flightrun import FlightRun
 
 EXIT_OK, EXIT_FAILED = 0, 1
 N_COLUMNS = 20
@@ -40,14 +49,14 @@ class ReplayFormatError(ValueError):
 @dataclass
 class FlyARocketLog:
     path: str
-    t_s: np.ndarray            # from the first record
-    q_rec: np.ndarray          # (N, 3) φ θ ψ as recorded (φ unwrapped)
-    qdot_rec: np.ndarray       # (N, 3) φ̇ θ̇ ψ̇
-    q_filt_2015: np.ndarray    # (N, 3) the 2015 filter's φ θ ψ
-    accel_rec: np.ndarray      # (N, 3) as recorded
+    t_s: FloatArray            # from the first record
+    q_rec: FloatArray          # (N, 3) φ θ ψ as recorded (φ unwrapped)
+    qdot_rec: FloatArray       # (N, 3) φ̇ θ̇ ψ̇
+    q_filt_2015: FloatArray    # (N, 3) the 2015 filter's φ θ ψ
+    accel_rec: FloatArray      # (N, 3) as recorded
 
 
-def load_flyarocket(path) -> FlyARocketLog:
+def load_flyarocket(path: str | Path) -> FlyARocketLog:
     p = Path(path)
     try:
         text = p.read_text(encoding="ascii")
@@ -80,14 +89,14 @@ def load_flyarocket(path) -> FlyARocketLog:
     return FlyARocketLog(str(p), t, a[:, [4, 3, 2]], a[:, [7, 6, 5]], a[:, [10, 9, 8]], a[:, 17:20])
 
 
-def wrap(a):
+def wrap(a: ArrayLike) -> FloatArray:
     return np.remainder(np.asarray(a) + math.pi, TWO_PI) - math.pi
 
 
 class ReplayImuPort:
     """ImuPort over a recorded log: sample k at the k-th read."""
 
-    def __init__(self, log: FlyARocketLog):
+    def __init__(self, log: FlyARocketLog) -> None:
         self.log = log
         self.k = 0
 
@@ -109,12 +118,12 @@ class RecordingValves:
 
     open = True
 
-    def __init__(self, n: int):
-        self.last = np.zeros(n, dtype=np.int32)
+    def __init__(self, n: int) -> None:
+        self.last: NDArray[Any] = np.zeros(n, dtype=np.int32)
         self.commands = 0
         self.shuts = 0
 
-    def command(self, duty_counts) -> None:
+    def command(self, duty_counts: IntArray) -> None:
         self.commands += 1
         self.last = np.asarray(duty_counts)
 
@@ -126,18 +135,18 @@ class RecordingValves:
 @dataclass
 class ReplayResult:
     log: FlyARocketLog
-    t_s: np.ndarray
-    q_est: np.ndarray
-    omega_est: np.ndarray
-    tau: np.ndarray
-    thrust: np.ndarray
-    duty: np.ndarray
-    flags: np.ndarray
-    imu_flags: np.ndarray
+    t_s: FloatArray
+    q_est: FloatArray
+    omega_est: FloatArray
+    tau: FloatArray
+    thrust: FloatArray
+    duty: IntArray
+    flags: NDArray[np.int64]
+    imu_flags: NDArray[np.int64]
     cycle_faults: int
 
 
-def run_replay(cfg, log: FlyARocketLog) -> ReplayResult:
+def run_replay(cfg: Config, log: FlyARocketLog) -> ReplayResult:
     from falco_fsw.app.cycle import build_cycle
     n = len(cfg.rcs.nozzles)
     cycle = build_cycle(cfg, ReplayImuPort(log), RecordingValves(n))
@@ -152,13 +161,13 @@ def run_replay(cfg, log: FlyARocketLog) -> ReplayResult:
     return ReplayResult(log, log.t_s.copy(), q, w, tau, thr, duty, flags, iflags, cycle.faults)
 
 
-def roll_wrap_indices(log: FlyARocketLog) -> np.ndarray:
+def roll_wrap_indices(log: FlyARocketLog) -> NDArray[np.intp]:
     """Records where the wrapped roll jumps across ±π."""
     r = wrap(log.q_rec[:, 0])
     return np.nonzero(np.abs(np.diff(r)) > math.pi)[0] + 1
 
 
-def report(res: ReplayResult) -> dict:
+def report(res: ReplayResult) -> dict[str, Any]:
     lg = res.log
     d = 180.0 / math.pi
     err = res.q_est - lg.q_rec
@@ -200,7 +209,7 @@ def report(res: ReplayResult) -> dict:
     }
 
 
-def as_flight_run(res: ReplayResult, cfg):
+def as_flight_run(res: ReplayResult, cfg: Config) -> FlightRun:
     """The replay as a sim FlightRun, the record standing where `falco sim` has the
     truth, so that sim/plots.py draws the same figures for both."""
     from falco_fsw.gnc.valve_curve import ValveCurve
@@ -229,7 +238,7 @@ def as_flight_run(res: ReplayResult, cfg):
 _NOT_MEANINGFUL = ("supply.png",)
 
 
-def plot(res: ReplayResult, out_dir: Path, cfg) -> list[Path]:
+def plot(res: ReplayResult, out_dir: Path, cfg: Config) -> list[Path]:
     """`falco sim`'s figures (sim/plots.py: deviation, attitude with the estimates,
     thrusts and demand) drawn from the replay, plus estimate_vs_record.png: each
     angle recorded and estimated, and their difference."""
@@ -274,7 +283,7 @@ def plot(res: ReplayResult, out_dir: Path, cfg) -> list[Path]:
     return paths
 
 
-def write_telemetry(path, res: ReplayResult) -> None:
+def write_telemetry(path: str | Path, res: ReplayResult) -> None:
     """Per cycle, the `falco sim` telemetry columns that a recording has (angles and
     rates are the record's, deviation from them), then the loop's estimate and demand."""
     from falco_fsw.sim.flightrun import COLUMNS
@@ -298,7 +307,7 @@ def write_telemetry(path, res: ReplayResult) -> None:
             fh.write(",".join(f"{c[k]:.6g}" for c in cols) + f",{int(res.flags[k])}\n")
 
 
-def main(args) -> int:
+def main(args: argparse.Namespace) -> int:
     from falco_fsw import config
     cfg = config.load(getattr(args, "config", None))
     if args.format != "flyarocket":

@@ -29,9 +29,8 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-import numpy as np
-
 from falco_fsw.flight.ports import ValveLinkPort
+from falco_fsw.messages import IntArray
 
 __all__ = ["ValveInputs", "ValveDecision", "decide", "stalled", "ValveAuthority", "SHUT_AT_START"]
 
@@ -64,7 +63,7 @@ SHUT_AT_START = ValveDecision(False, ("not yet decided",))
 
 def decide(x: ValveInputs) -> ValveDecision:
     """Open only when every condition holds; otherwise shut, with each one that failed."""
-    reasons = []
+    reasons: list[str] = []
     if x.ended:
         reasons.append("the mission has ended")
     if x.inhibited:
@@ -96,7 +95,7 @@ class ValveAuthority:
     new)`` is told each time the decision flips (or its reasons change while shut)."""
 
     def __init__(self, link: ValveLinkPort, inputs: Callable[[], ValveInputs],
-                 on_change: Optional[Callable[[ValveDecision, ValveDecision], None]] = None):
+                 on_change: Optional[Callable[[ValveDecision, ValveDecision], None]] = None) -> None:
         self.link = link
         self._inputs = inputs
         self._on_change = on_change
@@ -129,7 +128,7 @@ class ValveAuthority:
             self._send_shut()
         return new
 
-    def command(self, duty_counts: np.ndarray) -> None:
+    def command(self, duty_counts: IntArray) -> None:
         was_open = self.decision.open
         if self.review().open:
             self.link.command(duty_counts)

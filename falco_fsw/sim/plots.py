@@ -10,13 +10,15 @@ supply.png         regulated supply pressure and gas used
 from __future__ import annotations
 
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
 __all__ = ["write_plots"]
 
 
-def _plt():
+def _plt() -> ModuleType:
+    """matplotlib.pyplot on the Agg backend."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
