@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Optional
+from typing import TYPE_CHECKING, Optional, Protocol
 
 import numpy as np
 
@@ -25,7 +25,6 @@ from falco_fsw.messages import FloatArray, ImuSample
 
 if TYPE_CHECKING:
     from falco_fsw.config import Config
-    from falco_fsw.sim.vehicle import Vehicle
 
 __all__ = ["ImuTruth", "ImuNoiseModel", "SimImuPort", "tustin_biquad"]
 
@@ -99,10 +98,16 @@ class ImuNoiseModel:
         return ImuTruth(truth.t_s, eu, gyro, acc)
 
 
+class TruthSource(Protocol):
+    """What the port reads the truth from: sim/vehicle.Vehicle."""
+
+    def imu_truth(self) -> ImuTruth: ...
+
+
 class SimImuPort:
     """In-process ImuPort: the vehicle's truth through the noise model, never raising."""
 
-    def __init__(self, vehicle: Vehicle, noise: ImuNoiseModel) -> None:
+    def __init__(self, vehicle: TruthSource, noise: ImuNoiseModel) -> None:
         self.vehicle = vehicle
         self.noise = noise
         self.faults = 0
