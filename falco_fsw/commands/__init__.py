@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 
-def output_dir(path, prog: str) -> Path | None:
+def output_dir(path: str | Path, prog: str) -> Path | None:
     """The output directory of a command, created if need be; None (and a message
     naming it and why) when it cannot be."""
     out = Path(path)

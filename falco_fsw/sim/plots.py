@@ -11,8 +11,15 @@ from __future__ import annotations
 
 from pathlib import Path
 from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from falco_fsw.sim.flightrun import FlightRun
 
 __all__ = ["write_plots"]
 
@@ -25,20 +32,20 @@ def _plt() -> ModuleType:
     return plt
 
 
-def write_plots(out_dir, runs: dict, report: dict) -> list[str]:
+def write_plots(out_dir: str | Path, runs: dict[str, FlightRun], report: dict[str, Any]) -> list[str]:
     plt = _plt()
     out = Path(out_dir)
-    files = []
+    files: list[str] = []
     main = runs.get("rcs") or runs["no_rcs"]
     flight = main.scenario == "paper-flight"
 
-    def save(fig, name):
+    def save(fig: Figure, name: str) -> None:
         fig.tight_layout()
         fig.savefig(out / name, dpi=110)
         plt.close(fig)
         files.append(name)
 
-    def marks(ax, run):
+    def marks(ax: Axes, run: FlightRun) -> None:
         s = run.summary
         if s.get("apogee_time_s") is not None:
             ax.axvline(s["apogee_time_s"], ls="--", c="k", lw=0.8, label="apogee")

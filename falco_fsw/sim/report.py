@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -31,6 +31,8 @@ REPORT_KEYS = ("apogee_m", "apogee_time_s", "max_speed_mps", "max_accel_mps2", "
                "c1_at_rcs_on", "c2_at_rcs_on", "deviation_at_apogee_deg", "gas_used_g", "loop_overruns",
                "cycles")
 TELEMETRY_FILES = {"rcs": "telemetry.csv", "no_rcs": "telemetry_no_rcs.csv"}
+# report.json as a dict: JSON values (numbers, None, strings, nested dicts of them).
+Report = dict[str, Any]
 
 # paper-notes.md, "Numbers the flight simulation must reproduce", and the issue's
 # tolerances. (key, label, paper value, kind, tolerance)
@@ -46,7 +48,8 @@ PAPER_DEVIATION = {"no_rcs": 90.0, "rcs": 30.0}       # figure 19, deg at apogee
 NO_RCS_MIN_DEG = 60.0
 
 
-def _clean(v):
+def _clean(v: Any) -> Any:
+    """``v`` as JSON: numpy numbers as Python's, a non-finite float as None."""
     if isinstance(v, dict):
         return {k: _clean(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
@@ -58,8 +61,8 @@ def _clean(v):
     return v
 
 
-def _checks(primary: dict, runs: dict[str, FlightRun]) -> dict:
-    checks = {}
+def _checks(primary: dict[str, Any], runs: dict[str, FlightRun]) -> Report:
+    checks: Report = {}
     for key, (label, paper, kind, tol) in PAPER.items():
         val = primary.get(key)
         if val is None:
@@ -67,7 +70,7 @@ def _checks(primary: dict, runs: dict[str, FlightRun]) -> dict:
         ok = abs(val - paper) <= (tol * paper if kind == "rel" else tol)
         checks[key] = {"label": label, "sim": val, "paper": paper,
                        "tolerance": f"±{tol * 100:g} %" if kind == "rel" else f"±{tol:g}", "ok": bool(ok)}
-    dev = {k: r.summary.get("deviation_at_apogee_deg") for k, r in runs.items()}
+    dev: dict[str, Any] = {k: r.summary.get("deviation_at_apogee_deg") for k, r in runs.items()}
     if dev.get("no_rcs") is not None:
         checks["deviation_no_rcs"] = {"label": "deviation at apogee, no RCS, deg", "sim": dev["no_rcs"],
                                       "paper": PAPER_DEVIATION["no_rcs"], "tolerance": f">= {NO_RCS_MIN_DEG:g}",
@@ -80,10 +83,10 @@ def _checks(primary: dict, runs: dict[str, FlightRun]) -> dict:
 
 
 def build_report(scenario: str, seed: int, runs: dict[str, FlightRun], *,
-                 config_path: Optional[str] = None, wall_time_s: Optional[float] = None) -> dict:
+                 config_path: Optional[str] = None, wall_time_s: Optional[float] = None) -> Report:
     primary_label = "rcs" if "rcs" in runs else "no_rcs"
     p = runs[primary_label].summary
-    rep: dict = {k: p.get(k) for k in REPORT_KEYS if k != "deviation_at_apogee_deg"}
+    rep: Report = {k: p.get(k) for k in REPORT_KEYS if k != "deviation_at_apogee_deg"}
     rep["deviation_at_apogee_deg"] = {"rcs": runs["rcs"].summary.get("deviation_at_apogee_deg") if "rcs" in runs else None,
                                       "no_rcs": runs["no_rcs"].summary.get("deviation_at_apogee_deg")
                                       if "no_rcs" in runs else None}
@@ -98,10 +101,11 @@ def build_report(scenario: str, seed: int, runs: dict[str, FlightRun], *,
         "checks": _checks(p, runs) if scenario == "paper-flight" else {},
         "wall_time_s": wall_time_s,
     })
-    return _clean(ordered)
+    clean: Report = _clean(ordered)
+    return clean
 
 
-def write_report(path, report: dict) -> None:
+def write_report(path: str | Path, report: Report) -> None:
     Path(path).write_text(json.dumps(report, indent=2, allow_nan=False) + "\n", encoding="utf-8")
 
 
@@ -115,7 +119,7 @@ def telemetry_columns(n: int) -> list[str]:
     return cols
 
 
-def write_telemetry(path, run: FlightRun) -> None:
+def write_telemetry(path: str | Path, run: FlightRun) -> None:
     s = run.series
     n = run.n_valves
     deg = np.degrees
@@ -138,7 +142,7 @@ def write_telemetry(path, run: FlightRun) -> None:
             fh.write(",".join(vals) + "\n")
 
 
-def _fmt(v, digits: int = 3) -> str:
+def _fmt(v: object, digits: int = 3) -> str:
     if v is None:
         return "-"
     if isinstance(v, float):
@@ -146,7 +150,7 @@ def _fmt(v, digits: int = 3) -> str:
     return str(v)
 
 
-def summary_table(report: dict) -> str:
+def summary_table(report: Report) -> str:
     lines = [f"falco sim --scenario {report['scenario']} --seed {report['seed']}"]
     if report["scenario"] == "paper-flight":
         lines.append(f"{'quantity':<40} {'paper':>8} {'sim':>8}  {'tolerance':<18} ok")
