@@ -42,6 +42,7 @@ sim: $(VENV)/.installed-plot
 
 test: deps $(VENV)/.installed-test
 	$(MAKE) -C firmware/msp430 all host test
+	$(VENV)/bin/mypy falco_fsw/gnc falco_fsw/flight falco_fsw/app
 	$(PY) -m pytest -q
 
 bench: deps $(VENV)/.installed-test

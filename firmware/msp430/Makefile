@@ -1,4 +1,5 @@
 SHELL := /bin/bash
+.DEFAULT_GOAL := all
 # FALCO-4 valve controller firmware (docs/firmware.md).
 #   make          cross-build build/msp430/falco_fw.{elf,hex}, print flash/RAM use, fail over budget
 #   make host     build/host/libfalco_fw.so (the core for the simulator, via ctypes)
