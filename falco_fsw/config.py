@@ -13,9 +13,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
+import reprlib
+import stat
 import types
 import typing
+import unicodedata
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -24,6 +28,78 @@ from typing import Any, Callable, Mapping, Optional
 import yaml
 
 __all__ = ["ConfigError", "Config", "load", "load_text", "default_path"]
+
+# Limits of what the loader reads. A vehicle file is about 12 KB, a few hundred YAML
+# nodes, 5 levels deep; these are far above any real file and far below what makes
+# the loader slow or large (a hostile file, a typo such as /dev/zero for a path).
+MAX_FILE_BYTES = 1 << 20                 # the file is read up to this, never further
+MAX_NODES = 20_000                       # YAML nodes, every alias expanded
+MAX_DEPTH = 32                           # levels of nesting
+MAX_NUMBER_CHARS = 64                    # an integer or float literal (1e64 has 5)
+MAX_STRING_CHARS = 4096                  # PATH_MAX; names are much shorter
+# A message is one line a person reads: each part is shortened, never the whole value.
+MAX_KEY_CHARS = 200
+MAX_VALUE_CHARS = 160
+MAX_EXPECTED_CHARS = 400
+MAX_MESSAGE_CHARS = 1000
+INT_LIMIT = 2 ** 63 - 1                  # every integer key fits a C int64 downstream
+
+
+class _ShortRepr(reprlib.Repr):
+    """repr() that gives up early: a rejected value may be a 100 000-element list,
+    or a huge integer whose repr() Python refuses."""
+
+    def __init__(self):
+        super().__init__()
+        self.maxlevel, self.maxlist, self.maxtuple, self.maxdict, self.maxset = 3, 6, 6, 4, 4
+        self.maxstring, self.maxlong, self.maxother = 80, 40, 80
+
+    def repr_int(self, x, level):
+        if x.bit_length() > 128:
+            return f"<an integer of about {int(x.bit_length() * 0.30103) + 1} digits>"
+        return super().repr_int(x, level)
+
+
+_SHORT_REPR = _ShortRepr()
+# line breaks, escapes and lone surrogates of a file name or key: never raw into a terminal
+_UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029\ud800-\udfff]")
+
+
+class _Shown:
+    """A 'got' that is a description (where in the file, how deep), not a value."""
+
+    def __init__(self, text: str):
+        self.text = text
+
+    def __repr__(self):
+        return self.text
+
+
+class _Oversized:
+    """A number literal too long to convert (a 5000-digit integer: Python's int() refuses
+    it, float() overflows); kept so that the key it belongs to can be named."""
+
+    def __init__(self, text: str):
+        self.chars = len(text)
+        self.head = text[:12]
+
+    def __repr__(self):
+        return f"<a number of {self.chars} characters: {self.head}...>"
+
+
+def _clip(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, (_Shown, _Oversized)):
+        return repr(value)
+    return _SHORT_REPR.repr(value)
+
+
+def _one_line(text: str) -> str:
+    return _UNPRINTABLE.sub(lambda m: f"\\x{ord(m.group()):02x}" if ord(m.group()) < 0x100
+                            else f"\\u{ord(m.group()):04x}", text)
 
 
 # Keys that once existed, and where their job went: a file that still has one gets this
@@ -39,15 +115,20 @@ RETIRED_KEYS = {
 
 
 class ConfigError(ValueError):
-    """A configuration value is missing, unknown, of the wrong type or out of range."""
+    """A configuration value is missing, unknown, of the wrong type or out of range.
+
+    The message is one line of bounded length: each part (file, key, value shown,
+    expectation) is shortened on its own, so the key and the expectation survive."""
 
     def __init__(self, key_path: str, value: Any, expected: str, source: str = ""):
         self.key_path = key_path
         self.value = value
         self.expected = expected
         self.source = source
-        where = f"{source}: " if source else ""
-        super().__init__(f"{where}{key_path}: got {value!r}, expected {expected}")
+        where = f"{_clip(str(source), MAX_KEY_CHARS)}: " if source else ""
+        msg = (f"{where}{_clip(str(key_path), MAX_KEY_CHARS)}: got {_clip(_show(value), MAX_VALUE_CHARS)}, "
+               f"expected {_clip(str(expected), MAX_EXPECTED_CHARS)}")
+        super().__init__(_clip(_one_line(msg), MAX_MESSAGE_CHARS))
 
 
 # What a secret key's value is replaced with wherever the configuration is written out.
@@ -161,8 +242,8 @@ class Cartridge:
 
 @dataclass(frozen=True)
 class RcsWindow:
-    on_after_liftoff_s: float = spec(ge=0, unit="s")
-    off_after_liftoff_s: float = spec(gt=0, unit="s", doc="parachute")
+    on_after_liftoff_s: float = spec(ge=0, le=600, unit="s")
+    off_after_liftoff_s: float = spec(gt=0, le=600, unit="s", doc="parachute")
 
 
 @dataclass(frozen=True)
@@ -226,7 +307,7 @@ class Mpu6050Settings:
 @dataclass(frozen=True)
 class RazorSettings:
     port: str = spec(default="/dev/ttyUSB0", doc="pyserial URL of the 2015 Razor AHRS")
-    baudrate: int = spec(gt=0, default=57600, unit="baud")
+    baudrate: int = spec(gt=0, le=4_000_000, default=57600, unit="baud")
 
 
 @dataclass(frozen=True)
@@ -281,7 +362,7 @@ class Estimator:
 class Umbilical:
     gpio_chip: Optional[str] = spec(default=None, doc="GPIO character device of the umbilical line, "
                                     "e.g. /dev/gpiochip0; null: no umbilical")
-    gpio_line: int = spec(ge=0, default=0, doc="line offset on that chip")
+    gpio_line: int = spec(ge=0, le=65535, default=0, doc="line offset on that chip")
     connected_level: int = spec(choices=(0, 1), default=0, doc="line level while the umbilical is plugged in")
 
 
@@ -289,7 +370,7 @@ class Umbilical:
 class KeySwitch:
     gpio_chip: Optional[str] = spec(default=None, doc="GPIO character device of the arming key switch; "
                                     "null: arm from `falco arm` only")
-    gpio_line: int = spec(ge=0, default=0, doc="line offset on that chip")
+    gpio_line: int = spec(ge=0, le=65535, default=0, doc="line offset on that chip")
     on_level: int = spec(choices=(0, 1), default=1, doc="line level with the key turned on")
     debounce_samples: int = spec(ge=1, le=100, default=3, doc="a key position counts once read this many "
                                  "cycles in a row (contact bounce under thrust is not a disarm)")
@@ -299,9 +380,9 @@ class KeySwitch:
 class FlightLog:
     directory: str = spec(doc="one log file per flight is written here")
     sync_interval_s: float = spec(gt=0, le=0.5, unit="s", doc="data reach the disk at least this often")
-    max_bytes: int = spec(gt=0, unit="bytes", doc="size cap of one flight's log; records beyond it are dropped")
+    max_bytes: int = spec(gt=0, le=256 << 20, unit="bytes", doc="size cap of one flight's log; records beyond it are dropped")
     min_free_bytes: int = spec(ge=0, unit="bytes", doc="a flight is refused with less free space on the log disk")
-    queue_records: int = spec(gt=0, default=4096, doc="writer thread's queue; a full queue drops and counts")
+    queue_records: int = spec(gt=0, le=1_000_000, default=4096, doc="writer thread's queue; a full queue drops and counts")
 
 
 @dataclass(frozen=True)
@@ -314,17 +395,17 @@ class Flight:
     liftoff_samples: int = spec(ge=1, le=1000, doc="consecutive samples above liftoff_accel_mps2")
     burnout_accel_mps2: float = spec(gt=0, le=1000, unit="m/s²", doc="below it a sample counts towards burnout")
     burnout_samples: int = spec(ge=1, le=1000)
-    max_boost_s: float = spec(gt=0, unit="s", doc="burnout is declared at this time after liftoff at the latest")
+    max_boost_s: float = spec(gt=0, le=60, unit="s", doc="burnout is declared at this time after liftoff at the latest")
     tilt_limit_deg: float = spec(gt=0, le=180, unit="deg", doc="deviation from vertical that ends the RCS window")
     min_supply_pressure_pa: float = spec(ge=0, unit="Pa", doc="supply pressure below which the gas counts "
                                          "as exhausted (ends the RCS window); 0 disables")
     gas_samples: int = spec(ge=1, le=1000, doc="consecutive samples below min_supply_pressure_pa")
     max_consecutive_overruns: int = spec(ge=1, le=1000, doc="this many overrun cycles in a row is a fault")
-    landed_min_s: float = spec(gt=0, unit="s", doc="landing is not looked for before this time after liftoff")
-    landed_timeout_s: float = spec(gt=0, unit="s", doc="landing is declared at this time after liftoff at the latest")
+    landed_min_s: float = spec(gt=0, le=3600, unit="s", doc="landing is not looked for before this time after liftoff")
+    landed_timeout_s: float = spec(gt=0, le=3600, unit="s", doc="landing is declared at this time after liftoff at the latest")
     landed_accel_tol_mps2: float = spec(gt=0, unit="m/s²", doc="still: |specific force| within this of gravity")
     landed_rate_dps: float = spec(gt=0, unit="deg/s", doc="still: body rate magnitude below this")
-    landed_samples: int = spec(ge=1, doc="consecutive still samples that declare landing")
+    landed_samples: int = spec(ge=1, le=100_000, doc="consecutive still samples that declare landing")
     log: FlightLog = spec()
     sched_priority: int = spec(ge=0, le=99, default=50, doc="SCHED_FIFO priority of the loop; 0: do not ask")
     wakeup_spin_s: float = spec(ge=0, le=0.005, default=0.001, unit="s",
@@ -390,24 +471,167 @@ def default_path() -> Path:
 def load(path: Optional[str | Path] = None) -> Config:
     """Load and validate a configuration file; with no path, FALCO-4's default."""
     p = Path(path) if path is not None else default_path()
+    raw = _read_bounded(p)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError("<file>", str(p), f"a readable YAML file ({exc.strerror})") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise ConfigError("<document>", _Shown(f"byte 0x{raw[exc.start]:02x} at line {line}, column {column}"),
+                          "UTF-8 text", str(p)) from None
     return load_text(text, source=str(p))
 
 
-def load_text(text: str, source: str = "<string>") -> Config:
+def _read_bounded(p: Path) -> bytes:
+    """At most MAX_FILE_BYTES of the file: a device (/dev/zero) or a huge file is refused
+    after that much, not read whole. O_NONBLOCK only for the open, so that a FIFO
+    without a writer reads as empty instead of blocking the open forever."""
+    limit = f"a file of at most {MAX_FILE_BYTES >> 20} MiB"
     try:
-        data = yaml.safe_load(text)
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        raise ConfigError("<file>", str(p), f"a readable YAML file ({exc.strerror})") from None
+    try:
+        os.set_blocking(fd, True)
+        st = os.fstat(fd)
+        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_FILE_BYTES:
+            raise ConfigError("<file>", _Shown(f"{st.st_size} bytes"), limit, str(p))
+        chunks, n = [], 0
+        while n <= MAX_FILE_BYTES:
+            chunk = os.read(fd, min(1 << 16, MAX_FILE_BYTES + 1 - n))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            n += len(chunk)
+    except OSError as exc:
+        raise ConfigError("<file>", str(p), f"a readable YAML file ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+    if n > MAX_FILE_BYTES:
+        raise ConfigError("<file>", _Shown(f"more than {MAX_FILE_BYTES} bytes"), limit, str(p))
+    return b"".join(chunks)
+
+
+def load_text(text: str, source: str = "<string>") -> Config:
+    if len(text) > MAX_FILE_BYTES:
+        raise ConfigError("<document>", _Shown(f"{len(text)} characters"),
+                          f"a document of at most {MAX_FILE_BYTES >> 20} MiB", source)
+    try:
+        data = yaml.load(text, Loader=_BoundedLoader)
+    except _Refused as exc:
+        raise ConfigError(exc.path, _Shown(exc.got), exc.expected, source) from None
+    except yaml.reader.ReaderError as exc:       # its str() is two lines
+        line = text.count("\n", 0, exc.position) + 1
+        column = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+        raise ConfigError("<document>", _Shown(f"character #x{exc.character:04x} at line {line}, "
+                                               f"column {column}"), "printable text", source) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown place"
-        raise ConfigError("<document>", where, f"valid YAML ({getattr(exc, 'problem', exc)})",
+        raise ConfigError("<document>", where, f"valid YAML ({getattr(exc, 'problem', None) or exc})",
+                          source) from None
+    except (ValueError, OverflowError) as exc:   # whatever PyYAML lets through: still one line
+        raise ConfigError("<document>", _Shown("a document PyYAML cannot read"), f"valid YAML ({exc})",
                           source) from None
     cfg: Config = _build(Config, data, "", source)
     _check_cross_fields(cfg, source)
     return cfg
+
+
+class _Refused(Exception):
+    """A document beyond the loader's limits, where it was found."""
+
+    def __init__(self, path: str, got: str, expected: str):
+        super().__init__(f"{path}: {got}")
+        self.path, self.got, self.expected = path, got, expected
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """yaml.SafeLoader within limits, enforced while the document is composed, before
+    anything is built from it:
+
+    - nodes, counted with every alias expanded (an anchor is composed once but built
+      and walked once per alias; nested anchors multiply: 328 bytes can stand for
+      10^9 values), and no alias inside its own anchor (an endless structure);
+    - depth of nesting (the composer recurses: 5000 levels exhaust Python's stack);
+    - length of number literals (int() refuses more than 4300 digits, and building a
+      huge one costs time; the key is named instead).
+    It keeps the key path of the node being composed, so each refusal names its key.
+    """
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._path: list = []           # key path of the node being composed
+        self._nodes = 0                 # nodes so far, aliases expanded
+        self._sizes: dict[int, int] = {}    # id(anchored node) -> its expanded size, once complete
+
+    def _where(self) -> str:
+        out = ""
+        for part in self._path[:MAX_DEPTH + 1]:
+            out = f"{out}[{part}]" if isinstance(part, int) else _join(out, part)
+        return out or "<root>"
+
+    def _count(self, n: int, mark) -> None:
+        self._nodes += n
+        if self._nodes > MAX_NODES:
+            raise _Refused(self._where(), f"the document's {MAX_NODES + 1}th value, aliases expanded "
+                           f"(line {mark.line + 1})", f"at most {MAX_NODES} values in the document (an alias "
+                           "counts as the values it stands for)")
+
+    def compose_node(self, parent, index):
+        if isinstance(parent, yaml.SequenceNode):
+            part = index
+        elif isinstance(parent, yaml.MappingNode):
+            part = index.value if isinstance(index, yaml.ScalarNode) else "<key>"
+        else:
+            part = None
+        if part is not None:
+            self._path.append(part)
+        try:
+            return self._compose(parent, index)
+        finally:
+            if part is not None:
+                self._path.pop()
+
+    def _compose(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent):
+            target = self.anchors.get(event.anchor)
+            if target is not None:
+                size = self._sizes.get(id(target))
+                if size is None:
+                    raise _Refused(self._where(), f"an alias of *{_clip(event.anchor, 40)} inside its own "
+                                   f"anchor (line {event.start_mark.line + 1})", "a finite structure")
+                self._count(size, event.start_mark)
+            return super().compose_node(parent, index)
+        if len(self._path) > MAX_DEPTH:
+            raise _Refused(self._where(), f"nesting {len(self._path)} levels deep (line "
+                           f"{event.start_mark.line + 1})", f"at most {MAX_DEPTH} levels of nesting")
+        before = self._nodes
+        self._count(1, event.start_mark)
+        node = super().compose_node(parent, index)
+        if event.anchor is not None:
+            self._sizes[id(node)] = self._nodes - before
+        return node
+
+    def construct_object(self, node, deep=False):
+        try:
+            return super().construct_object(node, deep)
+        except (ValueError, OverflowError) as exc:      # a date 2024-13-45, a bad literal
+            raise yaml.constructor.ConstructorError(None, None, f"a value YAML cannot read ({exc})",
+                                                    node.start_mark) from None
+
+    def _number(self, node, construct):
+        text = self.construct_scalar(node)
+        if len(text) > MAX_NUMBER_CHARS:
+            return _Oversized(text)
+        return construct(self, node)
+
+
+_BoundedLoader.add_constructor(
+    "tag:yaml.org,2002:int", lambda ld, node: ld._number(node, yaml.SafeLoader.construct_yaml_int))
+_BoundedLoader.add_constructor(
+    "tag:yaml.org,2002:float", lambda ld, node: ld._number(node, yaml.SafeLoader.construct_yaml_float))
 
 
 def as_dict(obj: Any, *, redact: bool = False) -> Any:
@@ -478,6 +702,8 @@ def _type_name(tp: Any) -> str:
 
 def _build(tp: Any, value: Any, path: str, source: str) -> Any:
     name = path or "<root>"
+    if isinstance(value, _Oversized):
+        raise ConfigError(name, value, f"a number of at most {MAX_NUMBER_CHARS} characters", source)
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(tp) if a is not type(None)]
@@ -526,12 +752,18 @@ def _build(tp: Any, value: Any, path: str, source: str) -> Any:
             if isinstance(value, str) and re.fullmatch(r"[-+]?\d+(\.\d*)?e\d+", value.strip()):
                 hint = " (YAML reads an exponent without a sign as text: write e.g. 6.0e+5)"
             raise ConfigError(name, value, "a number" + hint, source)
-        if not math.isfinite(value):
+        try:
+            as_float = float(value)             # an int beyond 1.8e308 overflows
+        except OverflowError:
+            as_float = math.inf
+        if not math.isfinite(as_float):
             raise ConfigError(name, value, "a finite number", source)
-        return float(value)
+        return as_float
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(name, value, "an integer", source)
+        if abs(value) > INT_LIMIT:
+            raise ConfigError(name, value, f"an integer within ±{INT_LIMIT}", source)
         return value
     if tp is bool:
         if not isinstance(value, bool):
@@ -540,12 +772,27 @@ def _build(tp: Any, value: Any, path: str, source: str) -> Any:
     if tp is str:
         if not isinstance(value, str):
             raise ConfigError(name, value, "a string", source)
+        if len(value) > MAX_STRING_CHARS:
+            raise ConfigError(name, value, f"a string of at most {MAX_STRING_CHARS} characters", source)
+        # names and paths: a NUL, a line break or an escape sequence is a mistake (or an
+        # attack on the terminal that prints it), and a lone surrogate cannot be printed
+        if any(unicodedata.category(c) in _BAD_CHAR_CATEGORIES for c in value):
+            raise ConfigError(name, value, "a string of printable characters (no control characters, "
+                              "line breaks or tabs)", source)
         return value
     raise TypeError(f"unsupported schema type {tp!r} at {name}")
 
 
+_PLAIN_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+_BAD_CHAR_CATEGORIES = frozenset(("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"))
+
+
 def _join(path: str, key: object) -> str:
-    return f"{path}.{key}" if path else str(key)
+    """path.key; a key that is not a plain name (a typo with a space, a number, a
+    megabyte of text) is shown shortened in brackets, never raw."""
+    if isinstance(key, str) and _PLAIN_KEY.match(key) and len(key) <= 64:
+        return f"{path}.{key}" if path else key
+    return f"{path}[{_show(key)}]"
 
 
 def _check_bounds(meta: Mapping[str, Any], v: Any, path: str, source: str) -> None:
@@ -579,9 +826,10 @@ def _check_cross_fields(cfg: Config, source: str) -> None:
                           f"a time longer than link.arm_warning_s ({cfg.link.arm_warning_s} s): the MSP430 "
                           "reports itself armed only after its buzzer warning", source)
     inertia = cfg.vehicle.inertia_kgm2
-    for i, row in enumerate(inertia):
+    for i, row in enumerate(inertia):       # every row's length first: the symmetry reads them all
         if len(row) != 3:
             raise ConfigError(f"vehicle.inertia_kgm2[{i}]", list(row), "3 numbers", source)
+    for i, row in enumerate(inertia):
         for j in range(3):
             if abs(row[j] - inertia[j][i]) > 1e-12 * max(1.0, abs(row[j])):
                 raise ConfigError(f"vehicle.inertia_kgm2[{i}][{j}]", row[j],
@@ -621,7 +869,7 @@ def _check_cross_fields(cfg: Config, source: str) -> None:
                               f"a value not below the previous one ({curve.thrust_n[i - 1]})", source)
     if curve.pwm_counts[-1] > curve.pwm_max_counts or curve.pwm_counts[0] < 0:
         raise ConfigError("rcs.valve_curve.pwm_counts", list(curve.pwm_counts),
-                          f"duties within 0..{curve.pwm_max_counts}", source)
+                          f"duties within 0..rcs.valve_curve.pwm_max_counts ({curve.pwm_max_counts})", source)
     if curve.thrust_n[0] < 0:
         raise ConfigError("rcs.valve_curve.thrust_n[0]", curve.thrust_n[0], "a thrust >= 0 N", source)
 
@@ -631,6 +879,8 @@ def _check_cross_fields(cfg: Config, source: str) -> None:
         norm = math.sqrt(sum(c * c for c in nz.direction))
         if abs(norm - 1.0) > 1e-6:
             raise ConfigError(f"rcs.nozzles[{i}].direction", list(nz.direction), "a unit vector", source)
+
+    _check_choked(cfg.rcs.gas, source)
 
     w = cfg.rcs.window
     if w.off_after_liftoff_s <= w.on_after_liftoff_s:
@@ -647,6 +897,22 @@ def _check_cross_fields(cfg: Config, source: str) -> None:
         raise ConfigError("aero.cp_from_nose_m", a.cp_from_nose_m,
                           f"a centre of pressure aft of the centre of mass (aero.cg_from_nose_m = "
                           f"{a.cg_from_nose_m} m), or the vehicle is unstable", source)
+
+
+def _check_choked(gas: Gas, source: str) -> None:
+    """Eq. (2)-(5) hold only for choked flow: an ambient pressure above the critical
+    pressure of the regulated supply passes every bound on its own, then stops `falco
+    sim` and `falco fly --sim` with a NozzleError when they size the valves."""
+    from falco_fsw.gnc.rcs import choked_nozzle
+    try:
+        choked_nozzle(gas.regulated_pressure_pa, gas.regulated_temperature_k, gas.ambient_pressure_pa,
+                      gas.gamma, gas.gas_constant_j_per_kgk, gas.cd_area_m2)
+    except (ValueError, ArithmeticError):         # NozzleError is a ValueError
+        g = gas.gamma
+        p_cr = (2.0 / (g + 1.0)) ** (g / (g - 1.0)) * gas.regulated_pressure_pa
+        raise ConfigError("rcs.gas.ambient_pressure_pa", gas.ambient_pressure_pa,
+                          f"a pressure at most the critical pressure {p_cr:.6g} Pa of rcs.gas.regulated_pressure_pa "
+                          f"and rcs.gas.gamma (eq. 2: the valve flow must be choked)", source) from None
 
 
 def _check_flight(cfg: Config, source: str) -> None:
