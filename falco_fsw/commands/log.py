@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import csv
 import math
+import re
+import reprlib
 import sys
 
 import numpy as np
@@ -11,51 +13,79 @@ from falco_fsw.commands import output_dir
 from falco_fsw.flight import flightlog
 from falco_fsw.flight.flightlog import LogError
 
-EXIT_OK, EXIT_FAILED = 0, 1
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+# Everything in a log but its numbers is text someone else wrote: printed shortened,
+# with control characters (line breaks, terminal escape sequences) escaped.
+_UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029\ud800-\udfff]")
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = 100
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict = 2, 4, 4
+
+
+def _text(v, limit: int = 100) -> str:
+    t = v if isinstance(v, str) else _REPR.repr(v)
+    t = _UNPRINTABLE.sub(lambda m: f"\\x{ord(m.group()):02x}" if ord(m.group()) < 0x100
+                         else f"\\u{ord(m.group()):04x}", t)
+    return t if len(t) <= limit else t[:limit - 1] + "…"
+
+
+def _num(v) -> float | None:
+    """A logged number, or None for anything else (a hostile or future log)."""
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+
+def _finite_max(x: np.ndarray) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(x.max()) if len(x) else None
 
 
 def _open(path) -> flightlog.FlightLogData | None:
+    """The log, or None after one line on stderr: a file that is no readable flight log
+    is bad input (exit 2), as a bad configuration is."""
     try:
         return flightlog.read(path)
     except LogError as exc:
-        print(f"falco log: {exc}", file=sys.stderr)
+        print(f"falco log: {_text(str(exc), 600)}", file=sys.stderr)
         return None
 
 
 def summary(d: flightlog.FlightLogData) -> dict:
     """The facts of a flight log, as numbers (also what `info` prints)."""
+    vehicle = (d.header.get("config") or {}).get("vehicle")
     out: dict = {"path": str(d.path), "created_utc": d.header.get("created_utc"),
                  "software": d.header.get("software"), "meta": d.header.get("meta", {}),
-                 "vehicle": ((d.header.get("config") or {}).get("vehicle") or {}).get("name"),
+                 "vehicle": vehicle.get("name") if isinstance(vehicle, dict) else None,
                  "rows": {k: int(v.shape[0]) for k, v in d.streams.items()},
                  "events": len(d.events), "recovery": d.recovery.summary(),
                  "closed": d.recovery.closed}
     cyc = d.streams.get("cycle")
-    if cyc is not None and len(cyc):
+    if cyc is not None and len(cyc) and "t_s" in d.fields["cycle"]:
         t = d.column("cycle", "t_s")
         out["duration_s"] = float(t[-1] - t[0])
         out["first_t_s"], out["last_t_s"] = float(t[0]), float(t[-1])
         cols = d.fields["cycle"]
-        if "overruns" in cols and np.isfinite(d.column("cycle", "overruns")).any():
-            out["loop_overruns"] = int(np.nanmax(d.column("cycle", "overruns")))
+        if "overruns" in cols and (m := _finite_max(d.column("cycle", "overruns"))) is not None:
+            out["loop_overruns"] = int(m)
         if "compute_s" in cols and np.isfinite(d.column("cycle", "compute_s")).any():
             c = d.column("cycle", "compute_s")
             out["compute_median_s"] = float(np.nanmedian(c))
             out["compute_max_s"] = float(np.nanmax(c))
-        if "accel_x_mps2" in cols:
+        if all(f"accel_{ax}_mps2" in cols for ax in "xyz"):
             a = np.linalg.norm(np.column_stack([d.column("cycle", f"accel_{ax}_mps2") for ax in "xyz"]), axis=1)
             out["max_specific_force_mps2"] = float(np.nanmax(a)) if np.isfinite(a).any() else math.nan
+    # the reader guarantees an event's t_s is a number and its kind a string; the rest is free
     transitions = [e for e in d.events if e.get("kind") == "transition"]
     out["modes"] = ([transitions[0].get("from_mode")] if transitions else []) + \
         [e.get("to_mode") for e in transitions]
     out["transitions"] = [(e.get("t_s"), e.get("from_mode"), e.get("to_mode"), e.get("cause"))
                           for e in transitions]
-    times = {e.get("to_mode"): e.get("t_s") for e in transitions}
+    times = {e.get("to_mode"): e.get("t_s") for e in transitions if isinstance(e.get("to_mode"), str)}
     lift = times.get("BOOST")
     if lift is not None:
         for e in transitions:
-            if e.get("to_mode") == "BOOST" and "liftoff_s" in e:
-                lift = e["liftoff_s"]
+            if e.get("to_mode") == "BOOST" and _num(e.get("liftoff_s")) is not None:
+                lift = _num(e["liftoff_s"])
         out["liftoff_t_s"] = lift
         if "RCS" in times:
             out["rcs_on_after_liftoff_s"] = times["RCS"] - lift
@@ -68,12 +98,17 @@ def summary(d: flightlog.FlightLogData) -> dict:
     return out
 
 
+# what figures() reads from a truth stream
+_FIGURE_COLUMNS = ("t_s", "world_t_s", "altitude_m", "speed_mps", "accel_mps2", "deviation_deg",
+                   "c1_nm_per_rad", "c2_nms_per_rad")
+
+
 def figures(d: flightlog.FlightLogData) -> dict | None:
     """The `falco sim` report figures (issue 2's report.json keys) from a simulated
     flight's log: its truth stream, and the RCS-on time from the logged transitions.
     Times are from ignition (the world's clock), as in `falco sim`. None without truth."""
     tr = d.streams.get("truth")
-    if tr is None or not len(tr) or "world_t_s" not in d.fields["truth"]:
+    if tr is None or not len(tr) or not all(c in d.fields["truth"] for c in _FIGURE_COLUMNS):
         return None
     col = {n: tr[:, i] for i, n in enumerate(d.fields["truth"])}
     flying = np.isfinite(col["world_t_s"])
@@ -95,32 +130,33 @@ def figures(d: flightlog.FlightLogData) -> dict | None:
         out["c1_at_rcs_on"] = float(np.interp(t_on, t_loop, c["c1_nm_per_rad"]))
         out["c2_at_rcs_on"] = float(np.interp(t_on, t_loop, c["c2_nms_per_rad"]))
     cyc = d.streams.get("cycle")
-    if cyc is not None and len(cyc) and "overruns" in d.fields["cycle"]:
-        out["loop_overruns"] = int(np.nanmax(d.column("cycle", "overruns")))
+    if cyc is not None and len(cyc) and "overruns" in d.fields["cycle"] and \
+            (m := _finite_max(d.column("cycle", "overruns"))) is not None:
+        out["loop_overruns"] = int(m)
     return out
 
 
 def info(args) -> int:
     d = _open(args.log)
     if d is None:
-        return EXIT_FAILED
+        return EXIT_USAGE
     s = summary(d)
-    print(f"{s['path']}: flight log of {s['vehicle'] or 'unknown vehicle'}, {s['software']}, "
-          f"created {s['created_utc']}")
+    print(f"{_text(s['path'], 300)}: flight log of {_text(s['vehicle'] or 'unknown vehicle')}, "
+          f"{_text(s['software'])}, created {_text(s['created_utc'])}")
     if s["meta"]:
-        print("  " + ", ".join(f"{k}={v}" for k, v in s["meta"].items()))
-    rows = ", ".join(f"{k} {n}" for k, n in s["rows"].items())
+        print("  " + _text(", ".join(f"{_text(k, 40)}={_text(v)}" for k, v in s["meta"].items()), 2000))
+    rows = _text(", ".join(f"{_text(k, 40)} {n}" for k, n in s["rows"].items()), 2000)
     print(f"  rows: {rows}; events: {s['events']}")
     if "duration_s" in s:
         print(f"  time {s['first_t_s']:.3f} .. {s['last_t_s']:.3f} s ({s['duration_s']:.2f} s)")
     if s["modes"]:
-        print("  modes: " + " -> ".join(m for m in s["modes"] if m))
+        print("  modes: " + _text(" -> ".join(_text(m, 40) for m in s["modes"] if m), 2000))
     for t, a, b, cause in s["transitions"]:
-        print(f"    t={t:8.3f} s  {a} -> {b}: {cause}")
+        print(f"    t={t:8.3f} s  {_text(a, 40)} -> {_text(b, 40)}: {_text(cause)}")
     for e in d.events:
         if e.get("kind") not in ("transition",):
-            print(f"    t={e.get('t_s', float('nan')):8.3f} s  {e.get('kind')}: "
-                  f"{e.get('cause') or e.get('reason') or e.get('text') or ''}")
+            print(f"    t={e['t_s']:8.3f} s  {_text(e['kind'], 40)}: "
+                  f"{_text(e.get('cause') or e.get('reason') or e.get('text') or '')}")
     if "rcs_on_after_liftoff_s" in s:
         off = s.get("rcs_off_after_liftoff_s")
         print(f"  RCS window: {s['rcs_on_after_liftoff_s']:.2f} s to "
@@ -151,7 +187,7 @@ def joined_table(d: flightlog.FlightLogData) -> tuple[list[str], np.ndarray]:
     names = list(d.fields["cycle"])
     data = d.streams["cycle"]
     tr = d.streams.get("truth")
-    if tr is not None and len(tr) and len(tr) == len(data) and \
+    if tr is not None and len(tr) and len(tr) == len(data) and "t_s" in d.fields["truth"] and \
             np.array_equal(tr[:, d.fields["truth"].index("t_s")], data[:, 0]):
         keep = [i for i, n in enumerate(d.fields["truth"]) if n != "t_s"]
         names += ["truth_" + d.fields["truth"][i] for i in keep]
@@ -159,21 +195,30 @@ def joined_table(d: flightlog.FlightLogData) -> tuple[list[str], np.ndarray]:
     return names, data
 
 
+def _cell(name: str) -> str:
+    """A column name for a spreadsheet: one from a foreign log starting with = + - @
+    would be run as a formula when the CSV is opened."""
+    return "'" + name if name[:1] in ("=", "+", "-", "@") else name
+
+
 def export(args) -> int:
     d = _open(args.log)
     if d is None:
-        return EXIT_FAILED
+        return EXIT_USAGE
+    if "cycle" not in d.fields:
+        print(f"falco log: {_text(args.log, 300)} has no cycle stream to export", file=sys.stderr)
+        return EXIT_USAGE
     names, data = joined_table(d)
     try:
         with open(args.csv, "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(names)
+            w.writerow([_cell(n) for n in names])
             for row in data:
                 w.writerow([f"{v:.9g}" for v in row])
     except OSError as exc:
         print(f"falco log: cannot write {args.csv}: {exc.strerror}", file=sys.stderr)
         return EXIT_FAILED
-    print(f"{args.csv}: {len(data)} rows, {len(names)} columns ({d.recovery.summary()})")
+    print(f"{_text(args.csv, 300)}: {len(data)} rows, {len(names)} columns ({d.recovery.summary()})")
     return EXIT_OK
 
 
@@ -187,18 +232,39 @@ def config_of(d: flightlog.FlightLogData):
         return None
     try:
         return config.load_text(json.dumps(config.without_redacted(c)), source=f"{d.path} header")
-    except config.ConfigError:
+    except (config.ConfigError, ValueError, RecursionError):     # a header json cannot write back
         return None
+
+
+def _plot_problem(d: flightlog.FlightLogData) -> str | None:
+    """What keeps run_from_log from a log (a foreign or hand-made header), in words."""
+    from falco_fsw.flight.mission import TRUTH_FIELDS
+    cols = d.fields.get("cycle", [])
+    if not len(d.streams.get("cycle", ())):
+        return "has no cycle rows to plot"
+    n = sum(1 for f in cols if f.startswith("thrust") and f.endswith("_n"))
+    missing = [c for c in flightlog.cycle_fields(max(n, 1)) if c not in cols]
+    truth = d.streams.get("truth")
+    if truth is not None and len(truth) and len(truth) == len(d.streams["cycle"]):
+        missing += [f"truth {c}" for c in TRUTH_FIELDS if c not in d.fields["truth"]]
+    if missing:
+        return f"lacks the column(s) {_text(', '.join(missing), 120)} of a falco flight log"
+    try:
+        int(d.header.get("meta", {}).get("seed", 0) or 0)
+    except (TypeError, ValueError, OverflowError):
+        return "has a seed in its header that is not a number"
+    return None
 
 
 def plot(args) -> int:
     """The plots of `falco sim` (sim/plots.py's own functions) from a flight log."""
     d = _open(args.log)
     if d is None:
-        return EXIT_FAILED
-    if not len(d.streams.get("cycle", ())):
-        print(f"falco log: {args.log} has no cycle rows to plot", file=sys.stderr)
-        return EXIT_FAILED
+        return EXIT_USAGE
+    problem = _plot_problem(d)
+    if problem:
+        print(f"falco log: {_text(args.log, 300)} {problem}", file=sys.stderr)
+        return EXIT_USAGE
     try:
         from falco_fsw.sim.plots import write_plots
     except ImportError as exc:                       # matplotlib is the [plot] extra

@@ -44,6 +44,7 @@ import json
 import math
 import os
 import re
+import stat
 import struct
 import threading
 import time
@@ -549,6 +550,7 @@ class Recovery:
     dropped: list[tuple[int, int, str]] = field(default_factory=list)   # (offset, length, why)
     torn_tail_bytes: int = 0
     closed: bool = False
+    resync_abandoned: bool = False      # the file held too many false record starts to try them all
 
     @property
     def dropped_bytes(self) -> int:
@@ -556,11 +558,16 @@ class Recovery:
 
     def summary(self) -> str:
         parts = [f"{self.records} records recovered of {self.file_bytes} bytes"]
-        mid = [d for d in self.dropped if d[2] != "torn tail"]
+        mid = [d for d in self.dropped if d[2] == "corrupt"]
         if mid:
             parts.append(f"{len(mid)} corrupt region(s), {sum(n for _, n, _ in mid)} bytes dropped")
+        odd = [d for d in self.dropped if d[2] not in ("corrupt", "torn tail")]
+        if odd:
+            parts.append(f"{len(odd)} unknown or malformed record(s) skipped")
         if self.torn_tail_bytes:
             parts.append(f"torn tail of {self.torn_tail_bytes} bytes dropped")
+        if self.resync_abandoned:
+            parts.append("search for records abandoned: too many false record starts")
         parts.append("closed cleanly" if self.closed else "not closed (crash, kill or power loss)")
         return "; ".join(parts)
 
@@ -583,12 +590,14 @@ class FlightLogData:
 
 
 def read(path: str | Path) -> FlightLogData:
-    """Every whole, checksum-valid record; what was dropped is in ``.recovery``."""
+    """Every whole, checksum-valid record; what was dropped is in ``.recovery``.
+
+    The file is someone else's input (a card from a crashed flight, a log mailed
+    round): the reader's time and memory are bounded by the file's size, whatever it
+    holds, and anything it cannot use is a LogError naming the file and why, or a
+    record counted as dropped, never another exception."""
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise LogError(f"cannot read flight log {p}: {exc.strerror}") from None
+    data = _read_bounded(p)
     if len(data) < len(MAGIC) + 8 or not data.startswith(MAGIC):
         raise LogError(f"{p}: not a falco flight log (no {MAGIC.decode()} header)")
     (n,) = _U32.unpack_from(data, len(MAGIC))
@@ -599,12 +608,7 @@ def read(path: str | Path) -> FlightLogData:
     blob = data[start:end_h]
     if zlib.crc32(blob) != _CRC.unpack_from(data, end_h)[0]:
         raise LogError(f"{p}: header checksum mismatch: the file is damaged at its start")
-    header = json.loads(blob)
-    if header.get("format") != "falco-flight-log":
-        raise LogError(f"{p}: header is not a falco flight log's")
-    if header.get("version", 0) > FORMAT_VERSION:
-        raise LogError(f"{p}: format version {header.get('version')} is newer than this reader "
-                       f"({FORMAT_VERSION})")
+    header = _parse_header(p, blob)
     fields = {k: list(v) for k, v in header["streams"].items()}
     if "cycle" in fields:
         fields["cycle"] = [LEGACY_NAMES.get(f, f) for f in fields["cycle"]]
@@ -616,48 +620,57 @@ def read(path: str | Path) -> FlightLogData:
     rec = Recovery(file_bytes=len(data))
     pos = end_h + 4
     total = len(data)
-    bad_from: Optional[int] = None           # start of a region being skipped
+    bad_from: Optional[int] = None      # start of a region being skipped
+    torn_from: Optional[int] = None     # first record start in that region that runs past the end
+    # Skipping a corrupt region tries every marker in it, and a marker whose length
+    # fits in the file costs a CRC of up to 64 KiB. Honest damage (a torn write, a bad
+    # block, zeros after a power cut) holds few markers; a file made of them could cost
+    # 64 KiB per 2 bytes. So the search has a budget proportional to the file's size,
+    # and when it is spent the rest of the file counts as corrupt.
+    budget = _RESYNC_BUDGET_PER_BYTE * total + _RESYNC_BUDGET_BASE
     while pos < total:
-        ok_len = _valid_record_at(data, pos)
+        ok_len, cost = _valid_record_at(data, pos)
         if ok_len is None:
-            if _could_be_torn_tail(data, pos):
-                # a record that starts well but runs past the end of the file
-                if bad_from is not None:
-                    rec.dropped.append((bad_from, pos - bad_from, "corrupt"))
-                    bad_from = None
-                rec.torn_tail_bytes = total - pos
-                rec.dropped.append((pos, total - pos, "torn tail"))
-                break
+            budget -= cost + _RESYNC_COST_PER_TRY
             if bad_from is None:
                 bad_from = pos
-            nxt = data.find(_SYNC, pos + 1)
-            if nxt < 0:
-                rec.dropped.append((bad_from, total - bad_from, "corrupt"))
-                bad_from = None
-                break
-            pos = nxt
-            continue
+            if torn_from is None and _runs_past_end(data, pos):
+                torn_from = pos
+            nxt = data.find(_SYNC, pos + 1) if budget > 0 else -1
+            if nxt >= 0:
+                pos = nxt
+                continue
+            # no whole record after bad_from: a torn tail from the first record start
+            # that ran past the end (a write cut short), corrupt before it
+            if budget <= 0:
+                rec.resync_abandoned = True
+                torn_from = None
+            cut = total if torn_from is None else torn_from
+            if cut > bad_from:
+                rec.dropped.append((bad_from, cut - bad_from, "corrupt"))
+            if torn_from is not None:
+                rec.torn_tail_bytes = total - torn_from
+                rec.dropped.append((torn_from, total - torn_from, "torn tail"))
+            break
         if bad_from is not None:
             rec.dropped.append((bad_from, pos - bad_from, "corrupt"))
-            bad_from = None
+            bad_from = torn_from = None
         plen = ok_len
         rtype = data[pos + 4]
         payload = data[pos + 5:pos + 5 + plen]
         idx = rtype - REC_STREAM0
-        try:
-            if 0 <= idx < len(names) and plen == sizes[idx]:
-                rows[names[idx]].append(payload)
-            elif rtype == REC_EVENT:
-                events.append(json.loads(payload))
-            elif rtype == REC_END:
-                end_rec = json.loads(payload)
-                rec.closed = True
-            else:
-                raise ValueError("unknown record")
-        except ValueError:
-            rec.dropped.append((pos, plen + 9, f"unknown or malformed record type 0x{rtype:02x}"))
-        else:
+        if 0 <= idx < len(names) and plen == sizes[idx]:
+            rows[names[idx]].append(payload)
             rec.records += 1
+        elif rtype in (REC_EVENT, REC_END) and (body := _json_object(payload, rtype == REC_EVENT)) is not None:
+            if rtype == REC_EVENT:
+                events.append(body)
+            else:
+                end_rec = body
+                rec.closed = True
+            rec.records += 1
+        else:
+            rec.dropped.append((pos, plen + 9, f"unknown or malformed record type 0x{rtype:02x}"))
         pos += plen + 9
     streams = {k: (np.frombuffer(b"".join(v), dtype="<f8").reshape(-1, len(fields[k])) if v
                    else np.zeros((0, len(fields[k]))))
@@ -665,32 +678,116 @@ def read(path: str | Path) -> FlightLogData:
     return FlightLogData(p, header, fields, streams, events, end_rec, rec)
 
 
-def _valid_record_at(data: bytes, pos: int) -> Optional[int]:
-    """The payload length of a whole, checksum-valid record at pos, else None."""
-    if data[pos:pos + 2] != _SYNC or pos + 9 > len(data):
+# Resync budget (see read): CRC bytes plus a fixed cost per record start tried.
+_RESYNC_BUDGET_PER_BYTE = 16
+_RESYNC_BUDGET_BASE = 32 << 20
+_RESYNC_COST_PER_TRY = 1024
+# The largest log read: flight.log.max_bytes is at most this too (config.py). Reading
+# takes about three times the file's size in memory.
+MAX_LOG_BYTES = 256 << 20
+_MAX_COLUMNS = _MAX_PAYLOAD // 8
+
+
+def _read_bounded(p: Path) -> bytes:
+    """The file's bytes, refused beyond MAX_LOG_BYTES; the magic is checked on the first
+    bytes, so a device or a wrong file (/dev/zero, a video) is not read whole."""
+    try:
+        # O_NONBLOCK for the open only: a FIFO without a writer must not block it
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        raise LogError(f"cannot read flight log {p}: {exc.strerror}") from None
+    try:
+        os.set_blocking(fd, True)
+        st = os.fstat(fd)
+        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_LOG_BYTES:
+            raise LogError(f"{p}: {st.st_size / 2**20:.0f} MiB, larger than any flight log "
+                           f"({MAX_LOG_BYTES >> 20} MiB at most)")
+        chunks = [os.read(fd, len(MAGIC))]
+        if chunks[0] != MAGIC:
+            return chunks[0]
+        n = len(chunks[0])
+        while n <= MAX_LOG_BYTES:
+            chunk = os.read(fd, min(1 << 20, MAX_LOG_BYTES + 1 - n))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            n += len(chunk)
+    except OSError as exc:
+        raise LogError(f"cannot read flight log {p}: {exc.strerror}") from None
+    finally:
+        os.close(fd)
+    if n > MAX_LOG_BYTES:
+        raise LogError(f"{p}: larger than any flight log ({MAX_LOG_BYTES >> 20} MiB at most)")
+    return b"".join(chunks)
+
+
+def _loads(blob: bytes):
+    """JSON, or None for anything json cannot read (bad UTF-8, bad syntax, a number of
+    5000 digits, nesting deep enough to exhaust the stack)."""
+    try:
+        return json.loads(blob)
+    except (ValueError, RecursionError):
         return None
+
+
+def _parse_header(p: Path, blob: bytes) -> dict:
+    """The header, checked for everything the reader and `falco log` rely on."""
+    header = _loads(blob)
+    if not isinstance(header, dict) or header.get("format") != "falco-flight-log":
+        raise LogError(f"{p}: header is not a falco flight log's")
+    version = header.get("version", 0)
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise LogError(f"{p}: header's format version is not an integer")
+    if version > FORMAT_VERSION:
+        raise LogError(f"{p}: format version {version} is newer than this reader ({FORMAT_VERSION})")
+    streams = header.get("streams")
+    if not isinstance(streams, dict):
+        raise LogError(f"{p}: header has no table of streams")
+    for name, cols in streams.items():
+        if not (isinstance(cols, list) and 0 < len(cols) <= _MAX_COLUMNS
+                and all(isinstance(c, str) for c in cols)):
+            raise LogError(f"{p}: header's stream {name[:40]!r} is not a list of 1..{_MAX_COLUMNS} column names")
+    streams = {k: list(v) for k, v in streams.items()}
+    for key, kind in (("config", (dict, type(None))), ("meta", dict)):
+        if not isinstance(header.get(key, {}), kind):
+            raise LogError(f"{p}: header's {key} is not a JSON object")
+    header["streams"] = streams
+    return header
+
+
+def _json_object(payload: bytes, event: bool) -> Optional[dict]:
+    """An event or closing record's JSON object; None when it is something else (an
+    event needs a numeric t_s and a string kind: readers sort and print by them)."""
+    body = _loads(payload)
+    if not isinstance(body, dict):
+        return None
+    if event:
+        t = body.get("t_s")
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not isinstance(body.get("kind"), str):
+            return None
+    return body
+
+
+def _valid_record_at(data: bytes, pos: int) -> tuple[Optional[int], int]:
+    """(payload length of a whole, checksum-valid record at pos, else None; bytes of CRC
+    computed to find out)."""
+    if data[pos:pos + 2] != _SYNC or pos + 9 > len(data):
+        return None, 0
     (plen,) = struct.unpack_from("<H", data, pos + 2)
     end = pos + 5 + plen
     if end + 4 > len(data):
-        return None
+        return None, 0
     crc = zlib.crc32(data[pos + 2:end])
-    return plen if crc == _CRC.unpack_from(data, end)[0] else None
+    return (plen if crc == _CRC.unpack_from(data, end)[0] else None), plen + 3
 
 
-def _could_be_torn_tail(data: bytes, pos: int) -> bool:
-    """A record start whose announced length runs past the end, with no later record."""
+def _runs_past_end(data: bytes, pos: int) -> bool:
+    """A record start (or the beginning of a marker at the very end) whose announced
+    length runs past the end of the file: what a write cut short leaves."""
     rest = len(data) - pos
     if not (_SYNC.startswith(data[pos:]) if rest < 2 else data[pos:pos + 2] == _SYNC):
         return False
     if rest < 5:
         return True
     (plen,) = struct.unpack_from("<H", data, pos + 2)
-    if pos + 9 + plen <= len(data):
-        return False
-    # a true tail: no valid record after it either
-    nxt = data.find(_SYNC, pos + 1)
-    while nxt >= 0:
-        if _valid_record_at(data, nxt) is not None:
-            return False
-        nxt = data.find(_SYNC, nxt + 1)
-    return True
+    return pos + 9 + plen > len(data)

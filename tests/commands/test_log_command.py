@@ -61,7 +61,7 @@ def test_info_on_a_torn_log_says_what_was_dropped(tmp_path, capsys):
 def test_info_on_garbage_fails_with_the_reason(tmp_path, capsys):
     p = tmp_path / "x.flog"
     p.write_bytes(b"not a log")
-    assert main(["log", "info", str(p)]) == 1
+    assert main(["log", "info", str(p)]) == 2                    # bad input, as a bad config
     assert "not a falco flight log" in capsys.readouterr().err
 
 
