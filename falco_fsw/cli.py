@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import sys
 
 EXIT_OK = 0
@@ -16,13 +17,48 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
+SEED_MAX = 2 ** 32 - 1          # numpy's legacy seeds; SeedSequence refuses a negative one
+COEFFICIENT_MAX = 1e4           # C1, C2 of `falco design`: FALCO-4 sees C1 <= ~100 N·m/rad at burnout
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error: the usage block that argparse prints first
+    pushes the reason out of sight (`falco X --help` gives it in full)."""
+
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not an integer") from None
+    if not 0 <= v <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"{text[:40]}: expected an integer 0..{SEED_MAX}")
+    return v
+
+
+def _number(lo: float, hi: float, lo_open: bool = False):
+    """A float argument within [lo, hi] (or (lo, hi]); NaN and inf refused."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text[:40]!r} is not a number") from None
+        if not (math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi):
+            raise argparse.ArgumentTypeError(f"{text[:40]}: expected a number {'>' if lo_open else '>='} "
+                                             f"{lo:g} and <= {hi:g}")
+        return v
+    return parse
+
 
 def _config_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="PATH", help="vehicle configuration (default: FALCO-4)")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="falco", description="falco-fsw: flight software for model "
+    parser = _Parser(prog="falco", description="falco-fsw: flight software for model "
                                      "rockets held vertical by cold-gas thrusters (FALCO-4).")
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -33,15 +69,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("design", help="linearise the plant and print the control design (eq. 40-49)")
     _config_arg(p)
-    p.add_argument("--C1", type=float, default=0.5, help="restoring coefficient, N·m/rad (default 0.5)")
-    p.add_argument("--C2", type=float, default=0.1, help="damping coefficient, N·m·s/rad (default 0.1)")
+    p.add_argument("--C1", type=_number(0.0, COEFFICIENT_MAX), default=0.5,
+                   help="restoring coefficient, N·m/rad (default 0.5)")
+    p.add_argument("--C2", type=_number(0.0, COEFFICIENT_MAX), default=0.1,
+                   help="damping coefficient, N·m·s/rad (default 0.1)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(handler="design:main")
 
     p = sub.add_parser("sim", help="software-in-the-loop flight of the simulated vehicle")
     _config_arg(p)
     p.add_argument("--scenario", choices=("paper-flight", "paper-fig16"), default="paper-flight")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--seed", type=_seed, default=1, help=f"the world's random seed, 0..{SEED_MAX}")
     p.add_argument("--no-rcs", action="store_true", help="fly only the uncontrolled case")
     p.add_argument("--out", metavar="DIR", default="sim-out")
     p.set_defaults(handler="sim:main")
@@ -56,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("fly", help="the flight service (systemd entry point)")
     _config_arg(p)
     p.add_argument("--sim", action="store_true", help="fly the whole mission against the simulated world")
-    p.add_argument("--seed", type=int, default=1, help="with --sim: the world's random seed")
+    p.add_argument("--seed", type=_seed, default=1, help=f"with --sim: the world's random seed, 0..{SEED_MAX}")
     p.add_argument("--pace", choices=("none", "arm", "liftoff", "start"), default="none",
                    help="with --sim: hold simulated time to the wall clock (from the arm request, from "
                         "liftoff, or throughout)")
@@ -92,7 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
     b = bsub.add_parser("imu", help="stream attitude, rates, calibration and health at 10 Hz")
     _config_arg(b)
     b.add_argument("--sim", action="store_true", help="against the simulated chip")
-    b.add_argument("--seconds", type=float, default=None, help="stop after this long (default: until Ctrl-C)")
+    b.add_argument("--seconds", type=_number(0.0, 1e9, lo_open=True), default=None,
+                   help="stop after this long (default: until Ctrl-C)")
     b.set_defaults(handler="bench:imu")
 
     b = bsub.add_parser("valve", help="open one valve at a set thrust for a set time")

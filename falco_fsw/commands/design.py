@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import json
-import math
+import sys
+
+import numpy as np
 
 from falco_fsw import config
-from falco_fsw.gnc.design import design_report
+from falco_fsw.gnc.design import DesignError, design_report
 
 
 def _fmt(v) -> str:
@@ -17,11 +19,15 @@ def _db(v) -> str:
 
 
 def main(args) -> int:
+    # --C1 and --C2 are range-checked by cli.py; a vehicle the loader accepts can still
+    # give a plant whose frequency response overflows (an inertia of 1e-20 kg·m²)
     cfg = config.load(args.config)
-    if not (math.isfinite(args.C1) and math.isfinite(args.C2)) or args.C1 < 0 or args.C2 < 0:
-        print(f"falco design: --C1 and --C2 must be finite and >= 0 (got {args.C1}, {args.C2})")
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):     # an overflow is the DesignError below
+            rep = design_report(cfg, args.C1, args.C2)
+    except DesignError as exc:
+        print(f"falco design: {exc}", file=sys.stderr)
         return 2
-    rep = design_report(cfg, args.C1, args.C2)
     if args.json:
         print(json.dumps(rep, indent=2))
         return 0

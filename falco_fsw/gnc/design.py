@@ -36,7 +36,7 @@ if TYPE_CHECKING:
     ComplexArray = NDArray[np.complex128]
 
 __all__ = ["linearize", "design_report", "loop_margins", "frequency_margins", "discrete_pd_margins",
-           "zoh_second_order", "roll_gain_eq48", "Linearization", "Margins", "DesignReport"]
+           "zoh_second_order", "roll_gain_eq48", "Linearization", "Margins", "DesignReport", "DesignError"]
 
 GRID_W_MIN = 1e-4          # rad/s, frequency grid for the margins
 GRID_W_MAX = 1e5
@@ -120,6 +120,10 @@ def linearize(cfg: Config, C1: float = 0.5, C2: float = 0.1) -> Linearization:
     }
 
 
+class DesignError(ValueError):
+    """The loop cannot be analysed: its frequency response is not finite on the grid."""
+
+
 def _L(num: Sequence[float], den: Sequence[float], w: FloatArray) -> ComplexArray:
     s = 1j * w
     return np.polyval(num, s) / np.polyval(den, s)
@@ -148,8 +152,14 @@ def frequency_margins(L: Callable[[FloatArray], ComplexArray], w_min: float, w_m
     """
     logw = np.linspace(math.log10(w_min), math.log10(w_max), points)
     w = 10.0 ** logw
-    Lw = L(w)
-    mag_db = 20 * np.log10(np.abs(Lw))
+    with np.errstate(all="ignore"):
+        Lw = L(w)
+    # NaN would make every grid interval a "crossing" and cost 20000 bisections (48 s)
+    if not np.all(np.isfinite(Lw)):
+        raise DesignError("the loop's frequency response overflows on the 1e-4..1e5 rad/s grid: "
+                          "check vehicle.inertia_kgm2, control.pitch_yaw and --C1/--C2")
+    with np.errstate(divide="ignore"):          # |L| = 0 is -inf dB, below any crossover
+        mag_db = 20 * np.log10(np.abs(Lw))
     phase = np.unwrap(np.angle(Lw))
 
     def L1(lw: float) -> complex:
