@@ -18,6 +18,8 @@ estimate with the recorded angles and with the 2015 filter (columns 8..10).
 from __future__ import annotations
 
 import math
+import os
+import stat
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,9 +39,18 @@ if TYPE_CHECKING:
     from falco_fsw.config import Config
     from falco_fsw.sim.flightrun import FlightRun
 
-EXIT_OK, EXIT_FAILED = 0, 1
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 N_COLUMNS = 20
 TWO_PI = 2.0 * math.pi
+# The 2015 record is 1.2 MB for 148 s; this is over an hour of it, read no further
+# (a wrong path such as /dev/zero, or a huge file, is refused, not read whole).
+MAX_FILE_BYTES = 32 << 20
+# |value| each column can hold, by what it records: far beyond any IMU (the Razor's
+# gyro reads 35 rad/s, its accelerometer 16 g), far below what overflows the report
+# (1e300 rad made its RMS infinite, and the JSON report refused it with a traceback).
+_COLUMN_LIMITS = ([(1e15, "time stamp, µs"), (1e6, "interval, s")] + [(1e5, "angle, rad")] * 3
+                  + [(1e3, "angle rate, rad/s")] * 3 + [(1e5, "2015 filter angle, rad")] * 3
+                  + [(1e6, "unused")] * 6 + [(1e4, "acceleration, m/s²")] * 3)
 
 
 class ReplayFormatError(ValueError):
@@ -56,12 +67,38 @@ class FlyARocketLog:
     accel_rec: FloatArray      # (N, 3) as recorded
 
 
+def _read_bounded(p: Path) -> bytes:
+    try:    # O_NONBLOCK for the open only: a FIFO without a writer must not block it
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        raise ReplayFormatError(f"{p}: cannot read ({exc.strerror})") from None
+    too_big = f"{p}: larger than {MAX_FILE_BYTES >> 20} MiB, more than any IMU record to replay"
+    try:
+        os.set_blocking(fd, True)
+        st = os.fstat(fd)
+        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_FILE_BYTES:
+            raise ReplayFormatError(too_big)
+        chunks: list[bytes] = []
+        n = 0
+        while n <= MAX_FILE_BYTES:
+            chunk = os.read(fd, min(1 << 20, MAX_FILE_BYTES + 1 - n))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            n += len(chunk)
+    except OSError as exc:
+        raise ReplayFormatError(f"{p}: cannot read ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+    if n > MAX_FILE_BYTES:
+        raise ReplayFormatError(too_big)
+    return b"".join(chunks)
+
+
 def load_flyarocket(path: str | Path) -> FlyARocketLog:
     p = Path(path)
     try:
-        text = p.read_text(encoding="ascii")
-    except OSError as exc:
-        raise ReplayFormatError(f"{p}: cannot read ({exc.strerror})") from None
+        text = _read_bounded(p).decode("ascii")
     except UnicodeDecodeError:
         raise ReplayFormatError(f"{p}: not a text file") from None
     rows = []
@@ -78,6 +115,9 @@ def load_flyarocket(path: str | Path) -> FlyARocketLog:
             raise ReplayFormatError(f"{p}:{lineno}: a column is not a number: {line.strip()[:80]!r}") from None
         if not all(math.isfinite(v) for v in vals):
             raise ReplayFormatError(f"{p}:{lineno}: NaN or inf in the record")
+        for col, (v, (limit, what)) in enumerate(zip(vals, _COLUMN_LIMITS)):
+            if abs(v) > limit:
+                raise ReplayFormatError(f"{p}:{lineno}: column {col} ({what}) is {v:.6g}, beyond ±{limit:g}")
         rows.append(vals)
     if len(rows) < 2:
         raise ReplayFormatError(f"{p}: {len(rows)} records, need at least 2")
@@ -312,12 +352,12 @@ def main(args: argparse.Namespace) -> int:
     cfg = config.load(getattr(args, "config", None))
     if args.format != "flyarocket":
         print(f"falco replay: unknown format {args.format!r}", file=sys.stderr)
-        return EXIT_FAILED
+        return EXIT_USAGE
     try:
         log = load_flyarocket(args.path)
-    except ReplayFormatError as exc:
+    except ReplayFormatError as exc:         # a file that is no record to replay: bad input
         print(f"falco replay: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+        return EXIT_USAGE
     res = run_replay(cfg, log)
     rep = report(res)
     out = output_dir(args.out, "falco replay")

@@ -41,8 +41,8 @@ CASES: dict = defaultdict(lambda: {"cases": 0, "slowest_s": 0.0, "slowest": ""})
 
 
 def _current_test() -> str:
-    name = os.environ.get("PYTEST_CURRENT_TEST", "?").split(" ")[0]
-    return re.sub(r"\[.*\]$", "", name)
+    name = os.environ.get("PYTEST_CURRENT_TEST", "?").rsplit(" ", 1)[0]     # "... (call)"
+    return re.sub(r"\[.*\]$", "", name, flags=re.S)
 
 
 def count(label: str, seconds: float) -> None:

@@ -82,7 +82,7 @@ def test_cli_writes_report_and_plots(tmp_path, capsys):
 def test_bad_files_fail_with_the_line(tmp_path, capsys, content, match):
     f = tmp_path / "bad.txt"
     f.write_text(content)
-    assert cli.main(["replay", str(f), "--out", str(tmp_path / "o")]) == 1
+    assert cli.main(["replay", str(f), "--out", str(tmp_path / "o")]) == 2      # bad input
     err = capsys.readouterr().err
     assert match in err and "bad.txt" in err
 
