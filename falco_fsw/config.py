@@ -574,7 +574,7 @@ class _BoundedLoader(yaml.SafeLoader):
     def _count(self, n: int, mark) -> None:
         self._nodes += n
         if self._nodes > MAX_NODES:
-            raise _Refused(self._where(), f"the document's {MAX_NODES + 1}th value, aliases expanded "
+            raise _Refused(self._where(), f"value number {MAX_NODES + 1} of the document, aliases expanded "
                            f"(line {mark.line + 1})", f"at most {MAX_NODES} values in the document (an alias "
                            "counts as the values it stands for)")
 
@@ -702,7 +702,7 @@ def _type_name(tp: Any) -> str:
 
 def _build(tp: Any, value: Any, path: str, source: str) -> Any:
     name = path or "<root>"
-    if isinstance(value, _Oversized):
+    if isinstance(value, _Oversized) and tp in (float, int):
         raise ConfigError(name, value, f"a number of at most {MAX_NUMBER_CHARS} characters", source)
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
