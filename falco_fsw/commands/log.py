@@ -236,9 +236,14 @@ def config_of(d: flightlog.FlightLogData):
         return None
 
 
+# the truth columns app/runlog.run_from_log draws (a simulated flight's log)
+_PLOT_TRUTH_COLUMNS = ("t_s", "roll_deg", "pitch_deg", "yaw_deg", "roll_rate_dps", "pitch_rate_dps",
+                       "yaw_rate_dps", "deviation_deg", "altitude_m", "speed_mps", "c1_nm_per_rad",
+                       "c2_nms_per_rad", "supply_pressure_pa")
+
+
 def _plot_problem(d: flightlog.FlightLogData) -> str | None:
     """What keeps run_from_log from a log (a foreign or hand-made header), in words."""
-    from falco_fsw.flight.mission import TRUTH_FIELDS
     cols = d.fields.get("cycle", [])
     if not len(d.streams.get("cycle", ())):
         return "has no cycle rows to plot"
@@ -246,7 +251,8 @@ def _plot_problem(d: flightlog.FlightLogData) -> str | None:
     missing = [c for c in flightlog.cycle_fields(max(n, 1)) if c not in cols]
     truth = d.streams.get("truth")
     if truth is not None and len(truth) and len(truth) == len(d.streams["cycle"]):
-        missing += [f"truth {c}" for c in TRUTH_FIELDS if c not in d.fields["truth"]]
+        need = _PLOT_TRUTH_COLUMNS + tuple(f"thrust{i + 1}_n" for i in range(min(n, 4)))
+        missing += [f"truth {c}" for c in need if c not in d.fields["truth"]]
     if missing:
         return f"lacks the column(s) {_text(', '.join(missing), 120)} of a falco flight log"
     try:
