@@ -70,6 +70,17 @@ def hang_guard(seconds: float = CASE_SECONDS):
         signal.signal(signal.SIGALRM, old)
 
 
+@contextlib.contextmanager
+def case(label: str, seconds: float = CASE_SECONDS):
+    """One case that calls the code directly (the loader, the reader): guarded and counted."""
+    t0 = time.perf_counter()
+    try:
+        with hang_guard(seconds):
+            yield
+    finally:                    # an expected exception is the case's result: counted too
+        count(label, time.perf_counter() - t0)
+
+
 def run_cli(argv: list[str], label: str = "", seconds: float = CASE_SECONDS) -> tuple[int, str, str]:
     """cli.main in this process: (exit code, stdout, stderr). An exception escaping
     main (a traceback for the user) propagates and fails the test."""

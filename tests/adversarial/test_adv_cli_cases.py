@@ -30,9 +30,9 @@ def test_a_seed_outside_numpy_range_is_a_usage_error(tmp_path, argv):
 
 def test_design_margins_refuse_a_frequency_response_that_is_not_finite():
     # NaN made every grid interval a crossing: 20000 bisections of 80 steps each
-    from adv_util import hang_guard
+    from adv_util import case
     from falco_fsw.gnc.design import DesignError, frequency_margins
-    with hang_guard(10), pytest.raises(DesignError, match="overflows"):
+    with pytest.raises(DesignError, match="overflows"), case("margins of a NaN loop", seconds=10):
         frequency_margins(lambda w: (w * 1e305) ** 2 + 0j, 1e-4, 1e5)
 
 

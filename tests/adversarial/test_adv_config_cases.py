@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from adv_util import VEHICLE_TEXT, assert_clean, run_cli, run_falco
+from adv_util import VEHICLE_TEXT, assert_clean, case, run_cli, run_falco
 from falco_fsw import config
 from falco_fsw.config import ConfigError
 
@@ -60,7 +60,7 @@ def test_a_rejected_value_is_shown_shortened(tmp_path):
                                      ("landed_samples: 150", "flight.landed_samples")])
 def test_a_huge_integer_names_the_key(digits, old, key):
     text = VEHICLE_TEXT.replace(old, old.split(":")[0] + ": " + "9" * digits + " ", 1)
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError) as info, case(f"{digits} digits at {key}"):
         config.load_text(text)
     assert str(info.value).startswith(f"<string>: {key}: ") and len(str(info.value)) < 600
 
@@ -82,7 +82,8 @@ def test_deep_nesting_is_refused_naming_the_key(tmp_path):
 
 def test_an_empty_inertia_row_names_the_row():
     text = VEHICLE_TEXT.replace("    - [0.0, 0.359686, 0.0]\n", "    - []\n", 1)
-    with pytest.raises(ConfigError, match=r"vehicle\.inertia_kgm2\[1\]: got \[\], expected 3 numbers"):
+    with pytest.raises(ConfigError, match=r"vehicle\.inertia_kgm2\[1\]: got \[\], expected 3 numbers"), \
+            case("empty inertia row"):
         config.load_text(text)
 
 

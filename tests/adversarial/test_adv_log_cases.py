@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from adv_util import assert_clean, hang_guard, log_header, log_record, real_log, run_cli
+from adv_util import assert_clean, case, log_header, log_record, real_log, run_cli
 from falco_fsw.flight import flightlog
 
 
@@ -25,7 +25,7 @@ def _torn_run_log(path) -> bytes:
 def test_log_info_on_a_long_run_of_false_record_starts_is_linear(tmp_path):
     p = tmp_path / "torn.flog"
     junk = _torn_run_log(p)
-    with hang_guard(20):
+    with case("read: torn run", seconds=20):
         d = flightlog.read(p)
     assert d.events[-1]["text"] == "after"          # the whole record after the run is kept
     assert d.recovery.torn_tail_bytes == 0
