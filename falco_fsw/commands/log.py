@@ -280,7 +280,16 @@ def plot(args) -> int:
     out = output_dir(args.out, "falco log")
     if out is None:
         return EXIT_FAILED
-    run = run_from_log(d, config_of(d))
-    files = write_plots(out, {"rcs": run}, {})
+    # an inf duty cast to counts, 1e308 rad in degrees: drawn as whatever they become
+    with np.errstate(over="ignore", invalid="ignore"):
+        run = run_from_log(d, config_of(d))
+        try:
+            files = write_plots(out, {"rcs": run}, {})
+        except (ValueError, OverflowError) as exc:
+            # matplotlib cannot scale an axis over numbers such as 1e308 (it raises from
+            # its tick locator); the log is readable, its numbers are not drawable
+            print(f"falco log: {_text(args.log, 300)}: cannot plot numbers this large "
+                  f"({_text(str(exc), 120)}); `falco log export` gives them as text", file=sys.stderr)
+            return EXIT_USAGE
     print(f"{out}: " + ", ".join(files) + f" ({d.recovery.summary()})")
     return EXIT_OK

@@ -17,7 +17,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from adv_util import assert_clean, log_header, log_record, real_log, run_cli
+from adv_util import assert_clean, log_header, log_record, real_log, run_cli, run_falco
 from falco_fsw.flight import flightlog
 
 MAX_OUTPUT_LINE = 4000
@@ -153,3 +153,20 @@ def test_log_plot_refuses_a_log_without_the_columns_it_draws(tmp_path, base):
     p.write_bytes(log_header(dict(header, meta={"seed": "not a number"})) + data[first:])
     rc, out, err = run_cli(["log", "plot", str(p), "--out", str(tmp_path / "plots")], label="plot bad seed")
     assert_clean(rc, out, err, ok=(), what="bad seed")
+
+
+@pytest.mark.parametrize("value", [1e308, float("inf"), -1e300])
+def test_log_plot_of_rows_matplotlib_cannot_scale_is_one_line(tmp_path, value):
+    """Whole records of absurd numbers: matplotlib cannot place ticks on 1e308."""
+    import numpy as np
+    fields = flightlog.cycle_fields(4)
+    p = tmp_path / "absurd.flog"
+    w = flightlog.FlightLogWriter(p, {"cycle": fields})
+    for i in range(30):
+        row = np.full(len(fields), value)
+        row[0] = 0.02 * i
+        w.write(0, row)
+    w.close()
+    # a child process: numpy's overflow warnings would be lines of stderr there, not here
+    res = run_falco(["log", "plot", str(p), "--out", str(tmp_path / "plots")], label=f"plot {value}")
+    assert_clean(res.returncode, res.stdout, res.stderr, what=f"plot {value}")
