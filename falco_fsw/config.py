@@ -749,8 +749,9 @@ def _build(tp: Any, value: Any, path: str, source: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             hint = ""
-            if isinstance(value, str) and re.fullmatch(r"[-+]?\d+(\.\d*)?e\d+", value.strip()):
-                hint = " (YAML reads an exponent without a sign as text: write e.g. 6.0e+5)"
+            if isinstance(value, str) and re.fullmatch(r"[-+]?(\d+(\.\d*)?|\.\d+)[eE][-+]?\d+", value.strip()):
+                hint = (" (YAML reads an exponent without a dot or a sign as text: write e.g. 6.0e+5 "
+                        "or 1.0e-5)")
             raise ConfigError(name, value, "a number" + hint, source)
         try:
             as_float = float(value)             # an int beyond 1.8e308 overflows
@@ -902,17 +903,16 @@ def _check_cross_fields(cfg: Config, source: str) -> None:
 def _check_choked(gas: Gas, source: str) -> None:
     """Eq. (2)-(5) hold only for choked flow: an ambient pressure above the critical
     pressure of the regulated supply passes every bound on its own, then stops `falco
-    sim` and `falco fly --sim` with a NozzleError when they size the valves."""
-    from falco_fsw.gnc.rcs import choked_nozzle
-    try:
-        choked_nozzle(gas.regulated_pressure_pa, gas.regulated_temperature_k, gas.ambient_pressure_pa,
-                      gas.gamma, gas.gas_constant_j_per_kgk, gas.cd_area_m2)
-    except (ValueError, ArithmeticError):         # NozzleError is a ValueError
-        g = gas.gamma
-        p_cr = (2.0 / (g + 1.0)) ** (g / (g - 1.0)) * gas.regulated_pressure_pa
+    sim` and `falco fly --sim` with a NozzleError when gnc/rcs.choked_nozzle sizes the
+    valves. Its eq. (2) is written here again because config sits below gnc (the
+    bounds already give it the positive inputs and gamma > 1 its other checks need);
+    tests/adversarial checks the two agree on every pressure and gamma."""
+    g = gas.gamma
+    p_cr = (2.0 / (g + 1.0)) ** (g / (g - 1.0)) * gas.regulated_pressure_pa      # eq. (2)
+    if gas.ambient_pressure_pa > p_cr:
         raise ConfigError("rcs.gas.ambient_pressure_pa", gas.ambient_pressure_pa,
                           f"a pressure at most the critical pressure {p_cr:.6g} Pa of rcs.gas.regulated_pressure_pa "
-                          f"and rcs.gas.gamma (eq. 2: the valve flow must be choked)", source) from None
+                          f"and rcs.gas.gamma (eq. 2: the valve flow must be choked)", source)
 
 
 def _check_flight(cfg: Config, source: str) -> None:

@@ -3,6 +3,8 @@ printed a traceback is now one line naming the key (or the line) and exit 2."""
 from __future__ import annotations
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from adv_util import VEHICLE_TEXT, assert_clean, case, run_cli, run_falco
 from falco_fsw import config
@@ -93,3 +95,36 @@ def test_an_ambient_pressure_that_unchokes_the_valves_is_refused(tmp_path):
         rc, out, err = run_cli(argv, label=" ".join(argv[:2]) + " unchoked")
         assert_clean(rc, out, err, ok=(), what=argv[0])
         assert "rcs.gas.ambient_pressure_pa" in err and "choked" in err
+
+
+@settings(max_examples=200, deadline=None, derandomize=True, database=None)
+@given(gamma=st.floats(1.0, 2.0, exclude_min=True), p1=st.floats(1.0, 1e9), ratio=st.floats(0.0, 1.0,
+                                                                                            exclude_min=True))
+def test_the_loader_and_the_nozzle_model_agree_on_choked_flow(gamma, p1, ratio):
+    """config.py repeats eq. (2) (it sits below gnc): what it accepts, choked_nozzle must take."""
+    from falco_fsw.gnc.rcs import NozzleError, choked_nozzle
+    text = (VEHICLE_TEXT.replace("gamma: 1.28", f"gamma: {gamma:.17e}", 1)       # 1.0e+00: YAML's float form
+            .replace("regulated_pressure_pa: 6.0e+5", f"regulated_pressure_pa: {p1:.17e}", 1)
+            .replace("ambient_pressure_pa: 101325.0", f"ambient_pressure_pa: {p1 * ratio:.17e}", 1))
+    try:
+        with case("choked flow"):
+            cfg = config.load_text(text)
+    except ConfigError as exc:
+        assert exc.key_path == "rcs.gas.ambient_pressure_pa", str(exc)
+        g = config.load_text(VEHICLE_TEXT).rcs.gas
+        with pytest.raises(NozzleError, match="not choked"):
+            choked_nozzle(float(f"{p1:.17e}"), g.regulated_temperature_k, float(f"{p1 * ratio:.17e}"),
+                          float(f"{gamma:.17e}"), g.gas_constant_j_per_kgk, g.cd_area_m2)
+        return
+    g = cfg.rcs.gas
+    choked_nozzle(g.regulated_pressure_pa, g.regulated_temperature_k, g.ambient_pressure_pa, g.gamma,
+                  g.gas_constant_j_per_kgk, g.cd_area_m2)
+
+
+@pytest.mark.parametrize("literal", ["1e-5", "5e-324", "6.0e5", "2E+3"])
+def test_an_exponent_yaml_reads_as_text_gets_the_hint(literal):
+    # found by the property above: YAML 1.1 wants a dot and a signed exponent
+    text = VEHICLE_TEXT.replace("cd_area_m2: 9.737e-7", f"cd_area_m2: {literal}", 1)
+    with pytest.raises(ConfigError, match=r"rcs\.gas\.cd_area_m2: .*write e\.g\. 6\.0e\+5 or 1\.0e-5"), \
+            case(f"exponent {literal}"):
+        config.load_text(text)
