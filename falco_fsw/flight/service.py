@@ -9,6 +9,7 @@ import ctypes
 import ctypes.util
 import gc
 import os
+import resource
 import signal
 import socket
 import time
@@ -104,13 +105,21 @@ def set_realtime(priority: int) -> tuple[bool, str]:
 
 
 def lock_memory() -> tuple[bool, str]:
-    """mlockall(MCL_CURRENT | MCL_FUTURE): no page fault of the loop waits for the SD card."""
+    """mlockall(MCL_CURRENT | MCL_FUTURE): no page fault of the loop waits for the SD card.
+
+    Without CAP_IPC_LOCK (the unit keeps no capability) the kernel allows it only within
+    RLIMIT_MEMLOCK, and the flight process maps about 150 MiB (MCL_CURRENT locks all of
+    it): the unit sets LimitMEMLOCK=infinity. A bounded limit would be worse than none:
+    with MCL_FUTURE, an allocation past it fails."""
     name = ctypes.util.find_library("c")
     try:
         libc = ctypes.CDLL(name, use_errno=True)
         if libc.mlockall(1 | 2) != 0:
             err = ctypes.get_errno()
-            return False, f"mlockall refused ({os.strerror(err)}): pages may be swapped or faulted in"
+            soft = resource.getrlimit(resource.RLIMIT_MEMLOCK)[0]
+            limit = "unlimited" if soft == resource.RLIM_INFINITY else f"{soft >> 10} KiB"
+            return False, (f"mlockall refused ({os.strerror(err)}; memlock limit {limit}, the unit sets "
+                           f"LimitMEMLOCK=infinity): pages may be swapped or faulted in")
     except (OSError, AttributeError) as exc:
         return False, f"mlockall unavailable ({exc})"
     return True, "memory locked"

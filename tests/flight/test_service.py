@@ -188,3 +188,35 @@ def test_unit_has_the_issue_lines():
     assert Path(cfg.flight.control_socket).is_relative_to("/run/" + d["RuntimeDirectory"][0])
     # the FIFO priority the unit asks for is the one the config asks for
     assert int(d["CPUSchedulingPriority"][0]) == cfg.flight.sched_priority <= int(d["LimitRTPRIO"][0])
+
+
+def _without_ipc_lock():
+    """In the child, as the unit's user is: no CAP_IPC_LOCK (root's would lift the limit;
+    dropped from the bounding set, exec then leaves it out; a user without it cannot drop
+    it and need not) and a memlock limit far below the process's size."""
+    import ctypes
+    import resource
+    PR_CAPBSET_DROP, CAP_IPC_LOCK = 24, 14
+    ctypes.CDLL(None, use_errno=True).prctl(PR_CAPBSET_DROP, CAP_IPC_LOCK, 0, 0, 0)
+    resource.setrlimit(resource.RLIMIT_MEMLOCK, (64 << 10, resource.getrlimit(resource.RLIMIT_MEMLOCK)[1]))
+
+
+def test_lock_memory_refused_under_a_memlock_limit_names_the_unit_setting():
+    code = "from falco_fsw.flight.service import lock_memory; ok, msg = lock_memory(); print(ok, msg)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])},
+                       preexec_fn=_without_ipc_lock)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("False") and "LimitMEMLOCK" in r.stdout, r.stdout
+
+
+def test_the_unit_lets_the_service_lock_its_memory():
+    """lock_memory's mlockall needs CAP_IPC_LOCK or a memlock limit above the process's
+    size (about 150 MiB); the unit keeps no capability, so it lifts the limit."""
+    d = {}
+    for k, v in _unit_items():
+        d.setdefault(k, []).append(v)
+    assert d["CapabilityBoundingSet"] == [""] and d["LimitMEMLOCK"] == ["infinity"]
+    # and the other issue-14 lines: a user namespace (the groups still open the devices,
+    # docs/service.md), files not world-readable
+    assert d["PrivateUsers"] == ["yes"] and d["UMask"] == ["0027"]
