@@ -49,12 +49,12 @@ class _ShortRepr(reprlib.Repr):
     """repr() that gives up early: a rejected value may be a 100 000-element list,
     or a huge integer whose repr() Python refuses."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__()
         self.maxlevel, self.maxlist, self.maxtuple, self.maxdict, self.maxset = 3, 6, 6, 4, 4
         self.maxstring, self.maxlong, self.maxother = 80, 40, 80
 
-    def repr_int(self, x, level):
+    def repr_int(self, x: int, level: int) -> str:
         if x.bit_length() > 128:
             return f"<an integer of about {int(x.bit_length() * 0.30103) + 1} digits>"
         return super().repr_int(x, level)
@@ -68,10 +68,10 @@ _UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029\ud800-\udfff]")
 class _Shown:
     """A 'got' that is a description (where in the file, how deep), not a value."""
 
-    def __init__(self, text: str):
+    def __init__(self, text: str) -> None:
         self.text = text
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return self.text
 
 
@@ -79,11 +79,11 @@ class _Oversized:
     """A number literal too long to convert (a 5000-digit integer: Python's int() refuses
     it, float() overflows); kept so that the key it belongs to can be named."""
 
-    def __init__(self, text: str):
+    def __init__(self, text: str) -> None:
         self.chars = len(text)
         self.head = text[:12]
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"<a number of {self.chars} characters: {self.head}...>"
 
 
@@ -559,9 +559,9 @@ class _BoundedLoader(yaml.SafeLoader):
     It keeps the key path of the node being composed, so each refusal names its key.
     """
 
-    def __init__(self, stream):
+    def __init__(self, stream: str) -> None:
         super().__init__(stream)
-        self._path: list = []           # key path of the node being composed
+        self._path: list[str | int] = []    # key path of the node being composed
         self._nodes = 0                 # nodes so far, aliases expanded
         self._sizes: dict[int, int] = {}    # id(anchored node) -> its expanded size, once complete
 
@@ -571,14 +571,15 @@ class _BoundedLoader(yaml.SafeLoader):
             out = f"{out}[{part}]" if isinstance(part, int) else _join(out, part)
         return out or "<root>"
 
-    def _count(self, n: int, mark) -> None:
+    def _count(self, n: int, mark: Any) -> None:
         self._nodes += n
         if self._nodes > MAX_NODES:
             raise _Refused(self._where(), f"value number {MAX_NODES + 1} of the document, aliases expanded "
-                           f"(line {mark.line + 1})", f"at most {MAX_NODES} values in the document (an alias "
+                           f"(line {_line(mark)})", f"at most {MAX_NODES} values in the document (an alias "
                            "counts as the values it stands for)")
 
-    def compose_node(self, parent, index):
+    def compose_node(self, parent: Optional[yaml.Node], index: Any) -> Optional[yaml.Node]:
+        part: str | int | None
         if isinstance(parent, yaml.SequenceNode):
             part = index
         elif isinstance(parent, yaml.MappingNode):
@@ -593,20 +594,20 @@ class _BoundedLoader(yaml.SafeLoader):
             if part is not None:
                 self._path.pop()
 
-    def _compose(self, parent, index):
-        event = self.peek_event()
+    def _compose(self, parent: Optional[yaml.Node], index: Any) -> Optional[yaml.Node]:
+        event: Any = self.peek_event()       # type: ignore[no-untyped-call]  # (untyped in the stubs)
         if isinstance(event, yaml.AliasEvent):
             target = self.anchors.get(event.anchor)
             if target is not None:
                 size = self._sizes.get(id(target))
                 if size is None:
-                    raise _Refused(self._where(), f"an alias of *{_clip(event.anchor, 40)} inside its own "
-                                   f"anchor (line {event.start_mark.line + 1})", "a finite structure")
+                    raise _Refused(self._where(), f"an alias of *{_clip(str(event.anchor), 40)} inside its "
+                                   f"own anchor (line {_line(event.start_mark)})", "a finite structure")
                 self._count(size, event.start_mark)
             return super().compose_node(parent, index)
         if len(self._path) > MAX_DEPTH:
             raise _Refused(self._where(), f"nesting {len(self._path)} levels deep (line "
-                           f"{event.start_mark.line + 1})", f"at most {MAX_DEPTH} levels of nesting")
+                           f"{_line(event.start_mark)})", f"at most {MAX_DEPTH} levels of nesting")
         before = self._nodes
         self._count(1, event.start_mark)
         node = super().compose_node(parent, index)
@@ -614,24 +615,29 @@ class _BoundedLoader(yaml.SafeLoader):
             self._sizes[id(node)] = self._nodes - before
         return node
 
-    def construct_object(self, node, deep=False):
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
         try:
             return super().construct_object(node, deep)
         except (ValueError, OverflowError) as exc:      # a date 2024-13-45, a bad literal
             raise yaml.constructor.ConstructorError(None, None, f"a value YAML cannot read ({exc})",
                                                     node.start_mark) from None
 
-    def _number(self, node, construct):
+    def _int(self, node: yaml.ScalarNode) -> Any:
         text = self.construct_scalar(node)
-        if len(text) > MAX_NUMBER_CHARS:
-            return _Oversized(text)
-        return construct(self, node)
+        return _Oversized(text) if len(text) > MAX_NUMBER_CHARS else self.construct_yaml_int(node)
+
+    def _float(self, node: yaml.ScalarNode) -> Any:
+        text = self.construct_scalar(node)
+        return _Oversized(text) if len(text) > MAX_NUMBER_CHARS else self.construct_yaml_float(node)
 
 
-_BoundedLoader.add_constructor(
-    "tag:yaml.org,2002:int", lambda ld, node: ld._number(node, yaml.SafeLoader.construct_yaml_int))
-_BoundedLoader.add_constructor(
-    "tag:yaml.org,2002:float", lambda ld, node: ld._number(node, yaml.SafeLoader.construct_yaml_float))
+_BoundedLoader.add_constructor("tag:yaml.org,2002:int", _BoundedLoader._int)
+_BoundedLoader.add_constructor("tag:yaml.org,2002:float", _BoundedLoader._float)
+
+
+def _line(mark: Any) -> str:
+    """The 1-based line of a yaml Mark (PyYAML's or libyaml's), '?' without one."""
+    return str(mark.line + 1) if mark is not None else "?"
 
 
 def as_dict(obj: Any, *, redact: bool = False) -> Any:

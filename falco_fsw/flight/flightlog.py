@@ -721,7 +721,7 @@ def _read_bounded(p: Path) -> bytes:
     return b"".join(chunks)
 
 
-def _loads(blob: bytes):
+def _loads(blob: bytes) -> Any:
     """JSON, or None for anything json cannot read (bad UTF-8, bad syntax, a number of
     5000 digits, nesting deep enough to exhaust the stack)."""
     try:
@@ -730,7 +730,7 @@ def _loads(blob: bytes):
         return None
 
 
-def _parse_header(p: Path, blob: bytes) -> dict:
+def _parse_header(p: Path, blob: bytes) -> dict[str, Any]:
     """The header, checked for everything the reader and `falco log` rely on."""
     header = _loads(blob)
     if not isinstance(header, dict) or header.get("format") != "falco-flight-log":
@@ -755,7 +755,7 @@ def _parse_header(p: Path, blob: bytes) -> dict:
     return header
 
 
-def _json_object(payload: bytes, event: bool) -> Optional[dict]:
+def _json_object(payload: bytes, event: bool) -> Optional[dict[str, Any]]:
     """An event or closing record's JSON object; None when it is something else (an
     event needs a numeric t_s and a string kind: readers sort and print by them)."""
     body = _loads(payload)
@@ -789,5 +789,5 @@ def _runs_past_end(data: bytes, pos: int) -> bool:
         return False
     if rest < 5:
         return True
-    (plen,) = struct.unpack_from("<H", data, pos + 2)
+    plen: int = struct.unpack_from("<H", data, pos + 2)[0]
     return pos + 9 + plen > len(data)
