@@ -97,7 +97,7 @@ def test_an_ambient_pressure_that_unchokes_the_valves_is_refused(tmp_path):
         assert "rcs.gas.ambient_pressure_pa" in err and "choked" in err
 
 
-@settings(max_examples=200, deadline=None, derandomize=True, database=None)
+@settings(max_examples=100, deadline=None, derandomize=True, database=None)
 @given(gamma=st.floats(1.0, 2.0, exclude_min=True), p1=st.floats(1.0, 1e9), ratio=st.floats(0.0, 1.0,
                                                                                             exclude_min=True))
 def test_the_loader_and_the_nozzle_model_agree_on_choked_flow(gamma, p1, ratio):

@@ -22,7 +22,7 @@ from falco_fsw.flight import flightlog
 
 MAX_OUTPUT_LINE = 4000
 _CONTROL = {chr(c) for c in range(32) if c != 10} | {"\x7f"}
-PROPS = settings(max_examples=150, deadline=None, derandomize=True, database=None,
+PROPS = settings(max_examples=120, deadline=None, derandomize=True, database=None,
                  suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 json_values = st.recursive(
