@@ -106,7 +106,8 @@ def _control(args, word: str) -> int:
     try:
         send_control(path, word)
     except OSError as exc:
-        print(f"falco {word}: no flight service listening on {path} ({exc.strerror})", file=sys.stderr)
+        print(f"falco {word}: no flight service listening on {path} ({exc.strerror or 'its queue stayed full'})",
+              file=sys.stderr)
         return EXIT_FAILED
     print(f"falco {word}: request sent to {path}; `journalctl -u falco-fsw` shows the decision")
     return EXIT_OK

@@ -273,13 +273,25 @@ class ControlSocket:
         self.sock.setblocking(False)
         os.chmod(path, 0o660)
 
+    # Datagrams read per cycle at most: the whole queue a flood can fill is read within a
+    # few cycles, and a cycle never spends long here.
+    MAX_DATAGRAMS_PER_POLL = 64
+
     def poll(self, t_s: float) -> Optional[str]:
-        try:
-            data = self.sock.recv(64)
-        except (BlockingIOError, InterruptedError):
-            return None
-        word = data.strip().decode("ascii", "replace").lower()
-        return word if word in ("arm", "disarm") else None
+        """The cycle's request: every datagram queued is read, and a "disarm" among them
+        wins over any "arm" — a flood of datagrams cannot hold a disarm back in the queue."""
+        seen: Optional[str] = None
+        for _ in range(self.MAX_DATAGRAMS_PER_POLL):
+            try:
+                data = self.sock.recv(64)
+            except (BlockingIOError, InterruptedError):
+                break
+            word = data.strip().decode("ascii", "replace").lower()
+            if word == "disarm":
+                seen = "disarm"
+            elif word == "arm" and seen is None:
+                seen = "arm"
+        return seen
 
     def close(self) -> None:
         self.sock.close()
@@ -290,8 +302,10 @@ class ControlSocket:
 
 
 def send_control(path: str, word: str) -> None:
-    """``falco arm`` / ``falco disarm``: one datagram to the running service."""
+    """``falco arm`` / ``falco disarm``: one datagram to the running service. A queue that
+    stays full for a second (a service not reading it) is an OSError, not a hang."""
     s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    s.settimeout(1.0)
     try:
         s.sendto(word.encode("ascii"), path)
     finally:

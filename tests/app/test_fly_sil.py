@@ -446,8 +446,9 @@ def test_arm_and_disarm_reach_a_running_service_through_its_socket(tmp_path, cap
     cs = ControlSocket(str(tmp_path / "c.sock"))
     try:
         assert main(["arm", "--socket", cs.path]) == 0
+        assert [cs.poll(0.0), cs.poll(0.0)] == ["arm", None]
         assert main(["disarm", "--socket", cs.path]) == 0
-        assert [cs.poll(0.0), cs.poll(0.0), cs.poll(0.0)] == ["arm", "disarm", None]
+        assert [cs.poll(0.0), cs.poll(0.0)] == ["disarm", None]
     finally:
         cs.close()
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import errno
+import socket
 
 import pytest
 
@@ -152,10 +153,46 @@ def test_control_socket_round_trip(tmp_path):
     try:
         assert cs.poll(0.0) is None
         send_control(path, "arm")
+        assert cs.poll(0.0) == "arm" and cs.poll(0.0) is None
         send_control(path, "launch-the-missiles")
+        assert cs.poll(0.0) is None
+        send_control(path, "arm")
         send_control(path, "DISARM\n")
-        assert [cs.poll(0.0) for _ in range(4)] == ["arm", None, "disarm", None]
+        assert [cs.poll(0.0) for _ in range(2)] == ["disarm", None]     # both queued: the disarm wins
     finally:
+        cs.close()
+
+
+def test_a_flood_of_datagrams_cannot_hold_a_disarm_back(tmp_path):
+    """A member of the service's group keeping the socket's queue full of "arm" delayed a
+    "disarm" queued among them by one datagram per cycle: seconds with a long queue. Now
+    each cycle reads the queue through (64 at most) and a disarm among them wins."""
+    path = str(tmp_path / "control.sock")
+    cs = ControlSocket(path)
+    flood = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    flood.setblocking(False)
+
+    def fill(words):
+        n = 0
+        for w in words:
+            try:
+                flood.sendto(w, path)
+            except OSError:                       # the queue is full
+                break
+            n += 1
+        return n
+    try:
+        full = fill([b"arm"] * 5000)              # as many as the kernel queues
+        assert full >= 2
+        cycles = -(-full // ControlSocket.MAX_DATAGRAMS_PER_POLL)
+        assert [cs.poll(0.0) for _ in range(cycles)][0] == "arm" and cs.poll(0.0) is None
+        half = full // 2
+        assert fill([b"arm"] * half + [b"disarm"] + [b"arm"] * 5000) == full
+        polls = [cs.poll(0.0) for _ in range(cycles + 1)]
+        assert "disarm" in polls[:cycles] and polls[-1] is None
+        assert send_control(path, "arm") is None   # a free queue again: the operator is heard
+    finally:
+        flood.close()
         cs.close()
 
 
