@@ -476,15 +476,28 @@ def test_the_service_entry_point_on_the_real_clock(tmp_path):
                                  "flight.log.directory": str(tmp_path / "logs"), "flight.sched_priority": 0})
     notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
     notify.bind(str(tmp_path / "notify"))
-    notify.settimeout(10.0)
+    # READY is awaited as long as the unit lets systemd wait for it (TimeoutStartSec): what
+    # is checked is the unit's own promise, so a loaded CI host does not fail a start that
+    # systemd would have accepted, and a start systemd would have killed still fails here
+    unit = (ROOT / "systemd" / "falco-fsw.service").read_text()
+    start_s = float(next(ln.split("=", 1)[1] for ln in unit.splitlines()
+                         if ln.startswith("TimeoutStartSec=")).rstrip("s"))
+    notify.settimeout(1.0)
     env = {**os.environ, "NOTIFY_SOCKET": str(tmp_path / "notify"), "WATCHDOG_USEC": "1000000",
            "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen([sys.executable, "-c", _SERVICE_CHILD, str(ROOT), str(cfg)], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, env=env)
     msgs = []
+    t_ready_by = time.monotonic() + start_s
     try:
         while not any(m.startswith(b"READY=1") for m in msgs):
-            msgs.append(notify.recv(256))
+            assert proc.poll() is None, "the service ended before READY=1"
+            assert time.monotonic() < t_ready_by, f"no READY=1 within TimeoutStartSec={start_s:g} s"
+            try:
+                msgs.append(notify.recv(256))
+            except socket.timeout:
+                continue
+        notify.settimeout(10.0)
         assert main(["arm", "--socket", sock_path]) == 0
         _wait_line(proc, "SAFE -> PAD")
         assert emu.armed
