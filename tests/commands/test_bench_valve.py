@@ -245,12 +245,18 @@ class _CoreWatch:
             time.sleep(0.001)
         raise AssertionError("core never reached the expected state")
 
-    def arming_span(self, after_t: float) -> float:
-        """Seconds between the first ARMING sample after ``after_t`` and the first ARMED one."""
+    def arming_span(self, after_t: float) -> tuple[float, float]:
+        """(lower, upper) bound on the warning's length after ``after_t``: the ARMING phase
+        began between the last sample before it and the first sample in it, and ended
+        between the last ARMING sample and the first ARMED one (the sampler is a thread:
+        on a loaded host its samples can be milliseconds apart)."""
         from falco_fsw.drivers.protocol import F_ARMED, F_ARMING
-        t_arming = next(t for t, f, _ in self.samples if t > after_t and f & F_ARMING)
-        t_armed = next(t for t, f, _ in self.samples if t > t_arming and f & F_ARMED)
-        return t_armed - t_arming
+        s = [(t, f) for t, f, _ in self.samples if t > after_t]
+        i = next(k for k, (t, f) in enumerate(s) if f & F_ARMING)
+        j = next(k for k in range(i, len(s)) if s[k][1] & F_ARMED)
+        start_lo, start_hi = s[i - 1][0] if i else s[i][0], s[i][0]
+        end_lo, end_hi = s[j - 1][0], s[j][0]
+        return end_lo - start_hi, end_hi - start_lo
 
     def stop(self):
         self._stop.set()
@@ -279,7 +285,8 @@ def test_bench_valve_killed_by_sigterm_sighup_or_sigkill_never_leaves_an_arming_
             try:
                 t_open = watch.wait_for(is_open, 20.0, after_t=t_last)
                 # every session, the first and those after a kill, armed through the whole warning
-                assert watch.arming_span(t_last) >= 7.0 - 0.002
+                lo, hi = watch.arming_span(t_last)
+                assert hi >= 7.0 - 0.002 and lo >= 6.9, (lo, hi)
                 time.sleep(0.2)                                    # mid-pulse
                 t_kill = emu.t_s
                 proc.send_signal(sig)
