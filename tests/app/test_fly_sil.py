@@ -332,8 +332,11 @@ def test_sigkill_mid_rcs_the_msp430_failsafe_shuts_and_the_log_is_recovered(tmp_
     # loaded host the MSP430's answers can come later than flight.link_timeout_s before
     # arming, and the mission then refuses the arming, as it must ("valve link down"). A
     # real operator would press arm again; here the flight is started again (at most 3 times).
+    # The host's own link timeout is not what this test is about (the MSP430's failsafe is):
+    # it is given 0.5 s, so that a host loaded by other jobs does not cut the flight short.
+    cfg = _cfg_file(tmp_path, **{"flight.link_timeout_s": 0.5})
     for attempt in range(3):
-        proc = _spawn_fly(tmp_path, "--pace", "arm", "--valve-port", emu.port_name)
+        proc = _spawn_fly(tmp_path, "--pace", "arm", "--valve-port", emu.port_name, "--config", str(cfg))
         lines = []
         for line in proc.stdout:
             lines.append(line)
