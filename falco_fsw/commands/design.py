@@ -18,6 +18,34 @@ def _db(v) -> str:
     return "infinite" if v is None else f"{v:.4g} dB"
 
 
+def _terms(pairs: list[tuple[float, str]]) -> str:
+    """c1 x1 + c2 x2 ... with the signs between the terms: "-44.5 theta - 2.09 theta'",
+    and a zero printed as 0 (a -0.0 coefficient printed with a minus read "--0")."""
+    out = ""
+    for i, (c, name) in enumerate(pairs):
+        c = c + 0.0                                  # -0.0 + 0.0 is 0.0
+        mag = f"{abs(c):.6g} {name}"
+        out += (("-" if c < 0 else "") + mag) if i == 0 else ((" - " if c < 0 else " + ") + mag)
+    return out
+
+
+def _margins(label: str, crossovers: list, pm, w, gm, poles, stable: bool, plane: str) -> list[str]:
+    """The margins of one loop: every gain crossover, the smallest margin and where, and the
+    verdict from the closed-loop poles (a margin read at one crossover can mislead)."""
+    if not crossovers:
+        lines = [f"  {label}: no gain crossover, gain margin {_db(gm)}"]
+    else:
+        each = ", ".join(f"{c['w_rad_s']:.4g} rad/s ({c['phase_margin_deg']:.4g} deg)" for c in crossovers)
+        n = len(crossovers)
+        lines = [f"  {label}: {n} gain crossover{'s' if n != 1 else ''}: {each}",
+                 f"    phase margin {_fmt(pm)} deg at {_fmt(w)} rad/s (the smallest), gain margin {_db(gm)}"]
+    roots = ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in poles)
+    where = "all left of the imaginary axis" if plane == "s" else "all inside the unit circle"
+    lines.append(f"    closed loop {'STABLE' if stable else 'UNSTABLE'}: poles ({plane}) {roots}"
+                 + (f" ({where})" if stable else ""))
+    return lines
+
+
 def main(args) -> int:
     # --C1 and --C2 are range-checked by cli.py; a vehicle the loader accepts can still
     # give a plant whose frequency response overflows (an inertia of 1e-20 kg·m²)
@@ -34,17 +62,20 @@ def main(args) -> int:
     print(f"{cfg.vehicle.name}: linearised at the vertical, C1 = {rep['C1']:g} N·m/rad, "
           f"C2 = {rep['C2']:g} N·m·s/rad (eq. 40)")
     print(f"  roll:  phi''   = {rep['roll_b']:.6g} tau_x")
-    print(f"  pitch: theta'' = -{rep['pitch_a0']:.6g} theta - {rep['pitch_a1']:.6g} theta' "
-          f"+ {rep['pitch_b']:.6g} tau_y   (yaw the same)")
+    rhs = _terms([(-rep["pitch_a0"], "theta"), (-rep["pitch_a1"], "theta'"), (rep["pitch_b"], "tau_y")])
+    print(f"  pitch: theta'' = {rhs}   (yaw the same)")
     print(f"PD on the torque (eq. 44, erratum 4): K = {rep['pitch_kp_nm_per_rad']:g} N·m/rad, "
           f"T_d = {rep['pitch_kd_nms_per_rad']:g} N·m·s/rad")
-    print(f"  crossover {_fmt(rep['crossover_rad_s'])} rad/s, phase margin "
-          f"{_fmt(rep['phase_margin_deg'])} deg, gain margin {_db(rep['gain_margin_db'])}")
+    for text in _margins("continuous loop", rep["crossovers"], rep["phase_margin_deg"], rep["crossover_rad_s"],
+                         rep["gain_margin_db"], rep["closed_loop_poles"], rep["closed_loop_stable"], "s"):
+        print(text)
     print(f"  discrete (eq. 45, T_s = {rep['sample_time_s']:g} s): u_k = "
           f"{rep['discrete_pd_b0_nm_per_rad']:.6g} e_k {rep['discrete_pd_b1_nm_per_rad']:+.6g} e_(k-1)")
-    print(f"  sampled loop (eq. 45 on the zero-order-hold plant): crossover "
-          f"{_fmt(rep['discrete_crossover_rad_s'])} rad/s, phase margin {_fmt(rep['discrete_phase_margin_deg'])} deg, "
-          f"gain margin {_db(rep['discrete_gain_margin_db'])}")
+    for text in _margins("sampled loop (eq. 45 on the zero-order-hold plant)", rep["discrete_crossovers"],
+                         rep["discrete_phase_margin_deg"], rep["discrete_crossover_rad_s"],
+                         rep["discrete_gain_margin_db"], rep["discrete_closed_loop_poles"],
+                         rep["discrete_closed_loop_stable"], "z"):
+        print(text)
     if rep["roll_arm_f_m"] is not None and rep["pitch_yaw_arm_h_m"] is not None:
         print(f"Nozzles (figure 3, eq. 31, from rcs.nozzles): roll arm f = {rep['roll_arm_f_m']:.6g} m, "
               f"pitch/yaw arm h = {rep['pitch_yaw_arm_h_m']:.6g} m")

@@ -9,8 +9,10 @@ numeric Jacobian of attitude_qddot). For a diagonal J that is eq. (40) with
 roll_b = 1/Jxx, pitch_a0 = C1/Jyy, pitch_a1 = C2/Jyy, pitch_b = 1/Jyy.
 
 design_report(): the loop K_p(s) G_p(s) of eq. (41) and (44) with the configured
-gains (on the torque, erratum 4): gain crossover, phase margin, gain margin
-(None when the phase never reaches −180°, as here), the roll gain of eq. (48) with
+gains (on the torque, erratum 4): every gain crossover with its phase margin, the
+smallest of them, the gain margin (None when the phase never reaches −180°, as
+here) and the closed-loop poles (roots of the characteristic polynomial), which
+alone say stable or unstable, the roll gain of eq. (48) with
 the nozzle arms f and h derived from cfg.rcs.nozzles (gnc/rcs_geometry.py), and
 the discrete PD of eq. (45) at the loop rate — its coefficients and the margins of
 the sampled loop (eq. 45 on the zero-order-hold plant, no extra delay). Margins: a
@@ -36,7 +38,8 @@ if TYPE_CHECKING:
     ComplexArray = NDArray[np.complex128]
 
 __all__ = ["linearize", "design_report", "loop_margins", "frequency_margins", "discrete_pd_margins",
-           "zoh_second_order", "roll_gain_eq48", "Linearization", "Margins", "DesignReport", "DesignError"]
+           "zoh_second_order", "discrete_pd_poles", "roll_gain_eq48", "Linearization", "Margins",
+           "Crossover", "DesignReport", "DesignError"]
 
 GRID_W_MIN = 1e-4          # rad/s, frequency grid for the margins
 GRID_W_MAX = 1e5
@@ -60,8 +63,19 @@ class Linearization(TypedDict):
     yaw_b: float
 
 
+class Crossover(TypedDict):
+    """One gain crossover: |L| = 1 at w_rad_s, where L has phase phase_deg (in
+    (−180°, 180°]); phase_margin_deg is the angle between L and −1 there (0..180°), the
+    phase change, lag or lead, that would put the loop through −1 at that frequency."""
+    w_rad_s: float
+    phase_deg: float
+    phase_margin_deg: float
+
+
 class Margins(TypedDict):
-    """frequency_margins(): None where there is no crossover (gain margin: infinite)."""
+    """frequency_margins(): None where there is no crossover (gain margin: infinite).
+    crossover_rad_s and phase_margin_deg are those of the smallest margin."""
+    crossovers: list[Crossover]
     crossover_rad_s: Optional[float]
     phase_margin_deg: Optional[float]
     gain_margin_db: Optional[float]
@@ -81,9 +95,12 @@ class DesignReport(TypedDict):
     yaw_b: float
     pitch_kp_nm_per_rad: float
     pitch_kd_nms_per_rad: float
+    crossovers: list[Crossover]
     crossover_rad_s: Optional[float]
     phase_margin_deg: Optional[float]
     gain_margin_db: Optional[float]
+    closed_loop_poles: list[list[float]]
+    closed_loop_stable: bool
     roll_arm_f_m: Optional[float]
     pitch_yaw_arm_h_m: Optional[float]
     nozzle_roll_arms_m: list[float]
@@ -99,9 +116,12 @@ class DesignReport(TypedDict):
     discrete_pd_b0_nm_per_rad: float
     discrete_pd_b1_nm_per_rad: float
     discrete_roll_gain_nms_per_rad: float
+    discrete_crossovers: list[Crossover]
     discrete_crossover_rad_s: Optional[float]
     discrete_phase_margin_deg: Optional[float]
     discrete_gain_margin_db: Optional[float]
+    discrete_closed_loop_poles: list[list[float]]
+    discrete_closed_loop_stable: bool
 
 
 def linearize(cfg: Config, C1: float = 0.5, C2: float = 0.1) -> Linearization:
@@ -147,8 +167,12 @@ def frequency_margins(L: Callable[[FloatArray], ComplexArray], w_min: float, w_m
 
     Gain crossovers are the sign changes of |L| − 1 on a logarithmic grid over
     [w_min, w_max], phase crossovers those of the unwrapped phase through −180°
-    (mod 360°); each is refined by bisection. With several, the smallest margin is
-    reported; gain_margin_db is None when the phase never crosses −180° (infinite).
+    (mod 360°); each is refined by bisection. Every gain crossover is listed with its
+    margin, the angle between L and −1 (so a crossover where a resonance lifts |L|
+    through 1 at a phase of +50° has a margin of 130°, not the −130° that reading
+    180° + phase mod 360° gives); the smallest is reported as the margin.
+    gain_margin_db is None when the phase never crosses −180° (infinite). Stability is
+    not read from these: see closed-loop poles in design_report().
     """
     logw = np.linspace(math.log10(w_min), math.log10(w_max), points)
     w = 10.0 ** logw
@@ -170,10 +194,12 @@ def frequency_margins(L: Callable[[FloatArray], ComplexArray], w_min: float, w_m
         return float(phase[k] + (p - phase[k] + math.pi) % (2 * math.pi) - math.pi)
 
     crossover, pm = None, None
+    crossovers: list[Crossover] = []
     for k in np.nonzero(np.diff(np.sign(mag_db)) != 0)[0]:
         lw = _bisect(lambda x: 20 * math.log10(abs(L1(x))), logw[k], logw[k + 1])
-        margin = 180.0 + math.degrees(phase_at(lw, k))
-        margin = (margin + 180.0) % 360.0 - 180.0
+        ph = math.degrees(np.angle(L1(lw)))                    # (−180°, 180°]
+        margin = abs(math.degrees(np.angle(-L1(lw))))          # angle from −1: 0..180°
+        crossovers.append({"w_rad_s": 10.0 ** lw, "phase_deg": ph, "phase_margin_deg": margin})
         if pm is None or margin < pm:
             crossover, pm = 10.0 ** lw, margin
 
@@ -185,7 +211,7 @@ def frequency_margins(L: Callable[[FloatArray], ComplexArray], w_min: float, w_m
         g = -20 * math.log10(abs(L1(lw)))
         if gm_db is None or g < gm_db:
             gm_db, w_pc = g, 10.0 ** lw
-    return {"crossover_rad_s": crossover, "phase_margin_deg": pm,
+    return {"crossovers": crossovers, "crossover_rad_s": crossover, "phase_margin_deg": pm,
             "gain_margin_db": gm_db, "phase_crossover_rad_s": w_pc}
 
 
@@ -243,6 +269,25 @@ def discrete_pd_margins(a0: float, a1: float, b: float, K: float, Td: float, Ts:
     return m
 
 
+def _poles(char_poly: "Sequence[float] | FloatArray") -> list[list[float]]:
+    """Roots of a characteristic polynomial as [re, im] pairs (JSON has no complex)."""
+    return [[float(r.real), float(r.imag)] for r in np.roots(np.asarray(char_poly, dtype=float))]
+
+
+def discrete_pd_poles(a0: float, a1: float, b: float, K: float, Td: float, Ts: float) -> list[list[float]]:
+    """Closed-loop poles (z-plane) of eq. (45)'s PD on the zero-order-hold plant: the
+    roots of z·den_G(z) + ((K + T_d/T_s) z − T_d/T_s)·num_G(z), with G as in
+    discrete_pd_margins()."""
+    Phi, Gam = zoh_second_order(a0, a1, b, Ts)
+    (p11, p12), (p21, p22) = Phi
+    g1, g2 = Gam
+    den_g = np.array([1.0, -(p11 + p22), p11 * p22 - p12 * p21])
+    num_g = np.array([g1, p12 * g2 - p22 * g1])
+    num_c = np.array([K + Td / Ts, -Td / Ts])
+    char: FloatArray = np.asarray(np.polyadd(np.polymul([1.0, 0.0], den_g), np.polymul(num_c, num_g)), dtype=float)
+    return _poles(char)
+
+
 def roll_gain_eq48(cfg: Config, geometry: Optional[NozzleGeometry] = None) -> float:
     """K = max τx / max ω_φ, eq. (48). max τx is the largest pure roll torque the nozzles
     make with every valve at most R_max: 2 f R_max on the figure-3 ring, as the paper
@@ -260,6 +305,8 @@ def design_report(cfg: Config, C1: float = 0.5, C2: float = 0.1) -> DesignReport
     a0, a1, b = lin["pitch_a0"], lin["pitch_a1"], lin["pitch_b"]
     # eq. (41) × (44): L(s) = (T_d s + K) b / (s² + a1 s + a0)
     m = loop_margins([Td * b, K * b], [1.0, a1, a0])
+    poles = _poles([1.0, a1 + Td * b, a0 + K * b])        # 1 + L(s) = 0
+    dpoles = discrete_pd_poles(a0, a1, b, K, Td, cfg.dt_s)
     kr_cfg = cfg.control.roll.kp_nms_per_rad
     roll = loop_margins([kr_cfg * lin["roll_b"]], [1.0, 0.0])     # eq. (47): K_r b / s
     Ts = cfg.dt_s
@@ -269,8 +316,10 @@ def design_report(cfg: Config, C1: float = 0.5, C2: float = 0.1) -> DesignReport
         "roll_b": lin["roll_b"], "pitch_a0": a0, "pitch_a1": a1, "pitch_b": b,
         "yaw_a0": lin["yaw_a0"], "yaw_a1": lin["yaw_a1"], "yaw_b": lin["yaw_b"],
         "pitch_kp_nm_per_rad": K, "pitch_kd_nms_per_rad": Td,
+        "crossovers": m["crossovers"],
         "crossover_rad_s": m["crossover_rad_s"], "phase_margin_deg": m["phase_margin_deg"],
         "gain_margin_db": m["gain_margin_db"],
+        "closed_loop_poles": poles, "closed_loop_stable": all(re < 0.0 for re, _ in poles),
         # figure 3 / eq. (31) from the nozzle list: f and h are None when the nozzles do
         # not share one roll arm and one pitch/yaw arm (then only the per-nozzle arms apply)
         "roll_arm_f_m": geo.f_m, "pitch_yaw_arm_h_m": geo.h_m,
@@ -285,7 +334,10 @@ def design_report(cfg: Config, C1: float = 0.5, C2: float = 0.1) -> DesignReport
         "discrete_pd_b0_nm_per_rad": K + Td / Ts, "discrete_pd_b1_nm_per_rad": -Td / Ts,
         "discrete_roll_gain_nms_per_rad": kr_cfg,    # eq. (49): the same in discrete time
         # eq. (45) on the zero-order-hold plant at T_s: what sampling costs the design
+        "discrete_crossovers": dm["crossovers"],
         "discrete_crossover_rad_s": dm["crossover_rad_s"],
         "discrete_phase_margin_deg": dm["phase_margin_deg"],
         "discrete_gain_margin_db": dm["gain_margin_db"],
+        "discrete_closed_loop_poles": dpoles,
+        "discrete_closed_loop_stable": all(math.hypot(re, im) < 1.0 for re, im in dpoles),
     }
