@@ -8,8 +8,10 @@ the operation failed, 2 bad usage or bad configuration, 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import math
+import os
 import sys
 
 EXIT_OK = 0
@@ -57,41 +59,86 @@ def _config_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="PATH", help="vehicle configuration (default: FALCO-4)")
 
 
+def _report_args(p: argparse.ArgumentParser, what: str) -> None:
+    """--json and --quiet for a command that prints a report (main() does --quiet)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--json", action="store_true", help=f"print {what} as JSON on standard output")
+    g.add_argument("-q", "--quiet", action="store_true",
+                   help="print nothing on standard output: errors still go to standard error, "
+                        "and the exit code says how it went")
+
+
+def _describe_all(parser: argparse.ArgumentParser) -> None:
+    """A sub-command's --help page opens with its description: one given its one-line
+    help only gets that line (argparse would print none)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            helps = {a.dest: a.help for a in action._choices_actions}
+            for name, sub in action.choices.items():
+                if not sub.description and helps.get(name):
+                    sub.description = helps[name][0].upper() + helps[name][1:] + "."
+                _describe_all(sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="falco", description="falco-fsw: flight software for model "
                                      "rockets held vertical by cold-gas thrusters (FALCO-4).")
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("check-config", help="validate a configuration file")
-    p.add_argument("path", metavar="PATH")
+    p = sub.add_parser("check-config", help="validate a configuration file",
+                       description="Load a vehicle file, check every key and the pre-flight "
+                                   "rules, and say what is wrong (exit 2) or that it is fine.")
+    p.add_argument("path", metavar="PATH", help="the vehicle file (YAML)")
     p.set_defaults(handler="check_config:main")
 
-    p = sub.add_parser("design", help="linearise the plant and print the control design (eq. 40-49)")
+    p = sub.add_parser("design", help="linearise the plant and print the control design (eq. 40-49)",
+                       description="Linearise the attitude dynamics at the vertical for given "
+                                   "aerodynamic coefficients and print the PD and roll loops: every "
+                                   "gain crossover, the phase and gain margins, the closed-loop poles "
+                                   "(stable or not), the discrete controller and the nozzle arms.")
     _config_arg(p)
     p.add_argument("--C1", type=_number(0.0, COEFFICIENT_MAX), default=0.5,
                    help="restoring coefficient, N·m/rad (default 0.5)")
     p.add_argument("--C2", type=_number(0.0, COEFFICIENT_MAX), default=0.1,
                    help="damping coefficient, N·m·s/rad (default 0.1)")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    _report_args(p, "the design report")
     p.set_defaults(handler="design:main")
 
-    p = sub.add_parser("sim", help="software-in-the-loop flight of the simulated vehicle")
+    p = sub.add_parser("sim", help="software-in-the-loop flight of the simulated vehicle",
+                       description="Fly the vehicle in the 6-DOF simulated world through the real "
+                                   "estimator, controllers and allocator, with and without RCS on the "
+                                   "same seed; print the figures beside the paper's and write the "
+                                   "report, telemetry, flight logs and plots (docs/simulation.md).")
     _config_arg(p)
-    p.add_argument("--scenario", choices=("paper-flight", "paper-fig16"), default="paper-flight")
+    p.add_argument("--scenario", choices=("paper-flight", "paper-fig16"), default="paper-flight",
+                   help="paper-flight: the 2015 flight (figures 7, 16, 17, 19); paper-fig16: the "
+                        "figure-16 attitude test (default paper-flight)")
     p.add_argument("--seed", type=_seed, default=1, help=f"the world's random seed, 0..{SEED_MAX}")
     p.add_argument("--no-rcs", action="store_true", help="fly only the uncontrolled case")
-    p.add_argument("--out", metavar="DIR", default="sim-out")
+    p.add_argument("--out", metavar="DIR", default="sim-out", help="output directory (default sim-out)")
+    p.add_argument("--kml", metavar="FILE", help="also write the RCS flight's trajectory and events as "
+                   "KML (Google Earth) from environment.launch; its events as FILE's .events.csv")
+    _report_args(p, "the report (report.json)")
     p.set_defaults(handler="sim:main")
 
-    p = sub.add_parser("replay", help="feed recorded IMU data through the estimator, controllers and allocator")
+    p = sub.add_parser("replay", help="feed recorded IMU data through the estimator, controllers and allocator",
+                       description="Run a recorded IMU log (the 2015 ground test: "
+                                   "tests/data/flyarocket-2015/imu_log.txt) through the estimator, "
+                                   "controllers and allocator, and plot what they would have done.")
     _config_arg(p)
-    p.add_argument("path", metavar="PATH")
-    p.add_argument("--format", choices=("flyarocket",), default="flyarocket")
-    p.add_argument("--out", metavar="DIR", default="replay-out")
+    p.add_argument("path", metavar="PATH", help="the recorded IMU log")
+    p.add_argument("--format", choices=("flyarocket",), default="flyarocket",
+                   help="the log's format: flyarocket, the 2015 Razor AHRS text log (default)")
+    p.add_argument("--out", metavar="DIR", default="replay-out", help="output directory (default replay-out)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing on standard output "
+                   "(no progress line either)")
     p.set_defaults(handler="replay:main")
 
-    p = sub.add_parser("fly", help="the flight service (systemd entry point)")
+    p = sub.add_parser("fly", help="the flight service (systemd entry point)",
+                       description="Run the flight service: SAFE and disarmed until armed, then the "
+                                   "mission on the vehicle's own sensors (docs/flight.md). With --sim, "
+                                   "the whole mission against the simulated world.")
     _config_arg(p)
     p.add_argument("--sim", action="store_true", help="fly the whole mission against the simulated world")
     p.add_argument("--seed", type=_seed, default=1, help=f"with --sim: the world's random seed, 0..{SEED_MAX}")
@@ -106,17 +153,25 @@ def build_parser() -> argparse.ArgumentParser:
 
     for word, text in (("arm", "arm the running flight service (software arm; the MSP430 follows)"),
                        ("disarm", "disarm the running flight service")):
-        p = sub.add_parser(word, help=text)
+        p = sub.add_parser(word, help=text, description=text[0].upper() + text[1:] +
+                           " through its control socket; the service decides and logs why.")
         _config_arg(p)
         p.add_argument("--socket", metavar="PATH", help="control socket (default flight.control_socket)")
         p.set_defaults(handler=f"fly:{word}")
 
-    p = sub.add_parser("check", help="pre-flight checks: config, devices, link, disk, clock")
+    p = sub.add_parser("check", help="pre-flight checks: config, devices, link, disk, clock",
+                       description="The pre-flight checks, one line each (ok, warn, FAIL): the "
+                                   "configuration, the IMU, the GPIO lines, the MSP430 link, the log "
+                                   "disk and the clock. Exit 0 when nothing fails.")
     _config_arg(p)
     p.add_argument("--sim", action="store_true", help="check against the simulated devices")
+    p.add_argument("--log-dir", metavar="DIR", help="check this log directory instead of flight.log.directory")
+    _report_args(p, "the checks")
     p.set_defaults(handler="check:main")
 
-    bench = sub.add_parser("bench", help="bench tests on the workbench")
+    bench = sub.add_parser("bench", help="bench tests on the workbench",
+                           description="Bench tests of the hardware: the MSP430 link, the IMU, one "
+                                       "valve, a valve's thrust curve.")
     bsub = bench.add_subparsers(dest="bench_command", metavar="WHAT", required=True)
 
     b = bsub.add_parser("link", help="MSP430 link: ping round trip, error counters, firmware version")
@@ -124,7 +179,8 @@ def build_parser() -> argparse.ArgumentParser:
     g = b.add_mutually_exclusive_group()
     g.add_argument("--port", metavar="URL", help="pyserial URL (default from the config)")
     g.add_argument("--sim", action="store_true", help="against the MSP430 emulator on a pseudo-terminal")
-    b.add_argument("--count", type=int, default=50, help="pings to send")
+    b.add_argument("--count", type=int, default=50, help="pings to send (default 50)")
+    _report_args(b, "the link report")
     b.set_defaults(handler="bench:link")
 
     b = bsub.add_parser("imu", help="stream attitude, rates, calibration and health at 10 Hz")
@@ -137,35 +193,47 @@ def build_parser() -> argparse.ArgumentParser:
     b = bsub.add_parser("valve", help="open one valve at a set thrust for a set time")
     _config_arg(b)
     b.add_argument("valve", type=int, metavar="N", help="valve number, 1-based as R1..R4")
-    b.add_argument("--thrust", type=float, required=True, metavar="NEWTONS")
-    b.add_argument("--for", dest="seconds", type=float, required=True, metavar="SECONDS")
+    b.add_argument("--thrust", type=float, required=True, metavar="NEWTONS", help="thrust to command, N")
+    b.add_argument("--for", dest="seconds", type=float, required=True, metavar="SECONDS",
+                   help="how long the valve stays open, s")
     b.add_argument("--arm", action="store_true", help="required: arm the MSP430 for this test")
-    b.add_argument("--port", metavar="URL")
-    b.add_argument("--sim", action="store_true")
+    b.add_argument("--port", metavar="URL", help="pyserial URL of the MSP430 (default from the config)")
+    b.add_argument("--sim", action="store_true", help="against the MSP430 emulator on a pseudo-terminal")
     b.set_defaults(handler="bench:valve")
 
     b = bsub.add_parser("sweep", help="step one valve's PWM and record the thrust measured at each step")
     _config_arg(b)
-    b.add_argument("valve", type=int, metavar="N")
-    b.add_argument("--out", metavar="FILE", default="valve-curve.yaml")
-    b.add_argument("--arm", action="store_true")
-    b.add_argument("--port", metavar="URL")
-    b.add_argument("--sim", action="store_true")
+    b.add_argument("valve", type=int, metavar="N", help="valve number, 1-based as R1..R4")
+    b.add_argument("--out", metavar="FILE", default="valve-curve.yaml",
+                   help="the valve curve written (default valve-curve.yaml)")
+    b.add_argument("--arm", action="store_true", help="required: arm the MSP430 for this test")
+    b.add_argument("--port", metavar="URL", help="pyserial URL of the MSP430 (default from the config)")
+    b.add_argument("--sim", action="store_true", help="against the MSP430 emulator on a pseudo-terminal")
     b.set_defaults(handler="bench:sweep")
 
-    p = sub.add_parser("log", help="read a flight log")
+    p = sub.add_parser("log", help="read a flight log",
+                       description="Read a flight log (a flight's, or one `falco sim` wrote).")
     lsub = p.add_subparsers(dest="log_command", metavar="WHAT", required=True)
     lp = lsub.add_parser("info", help="summary of a flight log")
-    lp.add_argument("log", metavar="LOG")
+    lp.add_argument("log", metavar="LOG", help="the flight log (.flog)")
+    _report_args(lp, "the summary")
     lp.set_defaults(handler="log:info")
-    lp = lsub.add_parser("export", help="export a flight log")
-    lp.add_argument("log", metavar="LOG")
-    lp.add_argument("--csv", metavar="FILE", required=True)
+    lp = lsub.add_parser("export", help="export a flight log as CSV, and its trajectory as KML",
+                         description="Export a flight log: its cycles (with the simulated truth "
+                                     "beside them) as CSV, and with --kml its trajectory and events.")
+    lp.add_argument("log", metavar="LOG", help="the flight log (.flog)")
+    lp.add_argument("--csv", metavar="FILE", help="write the cycle rows here ('-': standard output)")
+    lp.add_argument("--kml", metavar="FILE", help="write the trajectory and events as KML ('-': standard "
+                    "output) from the launch site in the log's configuration, and the events as "
+                    "FILE's .events.csv (needs a simulated flight's truth stream)")
+    lp.add_argument("-q", "--quiet", action="store_true", help="no summary line on standard output")
     lp.set_defaults(handler="log:export")
     lp = lsub.add_parser("plot", help="the plots of `falco sim`, from a flight log")
-    lp.add_argument("log", metavar="LOG")
-    lp.add_argument("--out", metavar="DIR", default="log-plots")
+    lp.add_argument("log", metavar="LOG", help="the flight log (.flog)")
+    lp.add_argument("--out", metavar="DIR", default="log-plots", help="output directory (default log-plots)")
+    lp.add_argument("-q", "--quiet", action="store_true", help="no summary line on standard output")
     lp.set_defaults(handler="log:plot")
+    _describe_all(parser)
     return parser
 
 
@@ -176,14 +244,18 @@ def main(argv: list[str] | None = None) -> int:
         from falco_fsw import __version__
         print(f"falco-fsw {__version__}")
         return EXIT_OK
-    if not getattr(args, "handler", None):
-        parser.print_help()
+    if not getattr(args, "handler", None):       # bad usage: the usage and the reason on stderr
+        parser.print_usage(sys.stderr)
+        print(f"{parser.prog}: a command is needed (see {parser.prog} --help)", file=sys.stderr)
         return EXIT_USAGE
     module_name, func_name = args.handler.split(":")
     module = importlib.import_module(f"falco_fsw.commands.{module_name}")
     from falco_fsw.config import ConfigError
     try:
-        return int(getattr(module, func_name)(args) or 0)
+        with contextlib.ExitStack() as stack:
+            if getattr(args, "quiet", False):     # --quiet: stdout goes nowhere, stderr as ever
+                stack.enter_context(contextlib.redirect_stdout(stack.enter_context(open(os.devnull, "w"))))
+            return int(getattr(module, func_name)(args) or 0)
     except ConfigError as exc:
         print(f"falco: configuration error: {exc}", file=sys.stderr)
         return EXIT_USAGE

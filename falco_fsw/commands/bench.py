@@ -6,6 +6,7 @@ engineer; link, valve, sweep: the link engineer).
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
 
@@ -13,6 +14,37 @@ EXIT_OK, EXIT_FAILED = 0, 1
 
 
 # ------------------------------------------------------------------------- imu
+class _Stopped(BaseException):
+    """SIGTERM or SIGHUP while streaming: ends the stream like Ctrl-C does (a BaseException
+    so no ``except Exception`` swallows it), so the summary is printed and the exit code
+    is 128 + N rather than the bare signal death."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class _StopOn:
+    """Raise _Stopped on these signals while inside (main thread only: elsewhere
+    Python cannot set handlers, and the defaults stay)."""
+
+    def __init__(self, *sigs: int):
+        self.sigs, self._old = sigs, {}
+
+    def _raise(self, signum, frame) -> None:
+        raise _Stopped(signum)
+
+    def __enter__(self) -> "_StopOn":
+        import threading
+        if threading.current_thread() is threading.main_thread():
+            self._old = {sig: signal.signal(sig, self._raise) for sig in self.sigs}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, h in self._old.items():
+            signal.signal(sig, h)
+
+
 EULER_GRAVITY_MISMATCH_RAD = math.radians(3.0)   # chip angles vs accelerometer tilt, at rest
 def _imu_line(t: float, s, drv, port) -> str:
     from falco_fsw.messages import IMU_DEGRADED, IMU_REJECTED, IMU_STALE, IMU_UNCALIBRATED
@@ -62,22 +94,28 @@ def imu(args) -> int:
     period = 0.1
     t0 = time.monotonic()
     n = 0
+    stopped_by = None                  # the signal that ended the stream: exit 128 + N (README)
     try:
-        while seconds is None or n * period < seconds:
-            deadline = t0 + n * period
-            delay = deadline - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            t = time.monotonic() - t0
-            s = port.read(t)
-            print(_imu_line(t, s, drv, port), file=out, flush=True)
-            n += 1
+        with _StopOn(signal.SIGTERM, signal.SIGHUP):
+            while seconds is None or n * period < seconds:
+                deadline = t0 + n * period
+                delay = deadline - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                t = time.monotonic() - t0
+                s = port.read(t)
+                print(_imu_line(t, s, drv, port), file=out, flush=True)
+                n += 1
     except KeyboardInterrupt:
-        pass
+        stopped_by = signal.SIGINT
+    except _Stopped as exc:
+        stopped_by = exc.signum
     st = port.stats()
     print(f"# {st['reads']} reads, {st['good']} good, {st['i2c_errors']} I2C errors, "
           f"{st['stale']} stale, {st['rejected']} rejected{' ' + str(st['rejected_by_reason']) if st['rejected_by_reason'] else ''}, "
           f"degraded {st['degraded']}", file=out)
+    if stopped_by is not None:
+        return 128 + int(stopped_by)
     return EXIT_OK if st["good"] > 0 else EXIT_FAILED
 
 

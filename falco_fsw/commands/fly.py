@@ -1,8 +1,10 @@
 """`falco fly [--config PATH] [--sim]`: the flight service; `falco arm` / `falco disarm`.
 
-Exit codes (cli.py): 0 a clean stop (SIGTERM/SIGINT, or with --sim a flight that
-landed and was recorded whole), 1 the devices could not be opened, or the simulated
-flight did not land or lost its log, 2 bad configuration.
+Exit codes (cli.py): 0 a clean stop (SIGTERM/SIGINT of the service, or with --sim a
+flight that landed and was recorded whole), 1 the devices could not be opened, or the
+simulated flight did not land or lost its log, 2 bad configuration or a log directory
+that cannot be written (the message names --log-dir), with --sim 130 after Ctrl-C
+and 128 + N after signal N.
 """
 from __future__ import annotations
 
@@ -12,15 +14,37 @@ import sys
 
 from falco_fsw import config
 
-EXIT_OK, EXIT_FAILED = 0, 1
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
 def _say(text: str) -> None:
     print(f"falco fly: {text}", flush=True)
 
 
+def _log_dir_problem(path: str) -> str | None:
+    """Why flight logs cannot be written to path, or None. Checked before the service
+    starts: the mission would otherwise refuse every arming with the reason buried in
+    its output, and the usual cause (not root, the default /var/lib/falco/flights) has
+    a one-word fix."""
+    from pathlib import Path
+    d = Path(path)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"cannot create the flight log directory {d} ({exc.strerror})"
+    if not os.access(d, os.W_OK | os.X_OK):
+        return f"the flight log directory {d} is not writable by uid {os.getuid()}"
+    return None
+
+
 def main(args) -> int:
     cfg = config.load(getattr(args, "config", None))
+    log_dir = getattr(args, "log_dir", None) or cfg.flight.log.directory
+    problem = _log_dir_problem(log_dir)
+    if problem:
+        print(f"falco fly: {problem}: give --log-dir DIR (or set flight.log.directory), "
+              "or run as the service's user", file=sys.stderr)
+        return EXIT_USAGE
     if getattr(args, "sim", False):
         return _fly_sim(cfg, args)
     return _fly_hardware(cfg, args)
@@ -66,7 +90,10 @@ def _fly_sim(cfg, args) -> int:
         stop.restore()
     _report(mission)
     if stop.stop_requested:
-        return EXIT_OK
+        # a simulated flight stopped by hand did not fly: 130 for Ctrl-C, 128 + N for
+        # signal N, as every command (the hardware service's SIGTERM stays a clean 0
+        # for systemd)
+        return 128 + int(stop.received or signal.SIGINT)
     landed = mission.machine.state.mode.name == "LANDED"
     return EXIT_OK if landed and mission.glue_faults == 0 and not mission.log_failures else EXIT_FAILED
 
