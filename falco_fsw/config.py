@@ -197,6 +197,15 @@ class Launch:
     rail_length_m: float = spec(ge=0, le=20, unit="m")
     rail_tilt_deg: float = spec(ge=0, le=30, unit="deg", doc="rail angle from vertical")
     rail_azimuth_deg: float = spec(ge=-360, le=360, unit="deg", doc="direction the rail leans to")
+    # Where the pad is on Earth: only for the trajectory exports (KML); the simulation
+    # itself is flat-Earth about the pad. The defaults are a placeholder, not a site.
+    latitude_deg: float = spec(ge=-90, le=90, default=0.0, unit="deg",
+                               doc="launch site latitude, WGS84, north positive (default 0: set your site)")
+    longitude_deg: float = spec(ge=-180, le=180, default=0.0, unit="deg",
+                                doc="launch site longitude, WGS84, east positive (default 0: set your site)")
+    altitude_m: float = spec(ge=-500, le=9000, default=0.0, unit="m",
+                             doc="launch site altitude above mean sea level (KML altitudes are this plus the "
+                                 "simulated height)")
 
 
 @dataclass(frozen=True)

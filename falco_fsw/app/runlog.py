@@ -54,6 +54,8 @@ def run_from_log(d: flightlog.FlightLogData, cfg: Optional[Config] = None) -> Fl
                   "c2": r["c2_nms_per_rad"], "pressure_pa": r["supply_pressure_pa"],
                   "gas_used_g": r.get("gas_used_g", np.full(len(t), math.nan)),
                   "thrust_applied": np.column_stack([r[f"thrust{i + 1}_n"] for i in range(min(n, 4))])}
+        if "north_m" in r and "east_m" in r:        # logs from before these columns have none
+            series["pos_y"], series["pos_z"] = r["north_m"], r["east_m"]
         scenario = "paper-flight"
         i_apo = int(np.argmax(r["altitude_m"]))
         summary = {"apogee_time_s": float(t[i_apo]), "rcs_on_time_s": None if on is None else on - shift,
@@ -83,7 +85,8 @@ def run_from_log(d: flightlog.FlightLogData, cfg: Optional[Config] = None) -> Fl
                    "tau_x": c["tau_x_nm"], "tau_y": c["tau_y_nm"], "tau_z": c["tau_z_nm"],
                    "thrust_commanded": np.column_stack([c[f"thrust{i + 1}_n"] for i in range(n)]),
                    "duty_counts": np.column_stack([c[f"duty_cmd{i + 1}_counts"] for i in range(n)]),
-                   "rcs_enabled": c["mode"] == int(Mode.RCS), "flags": c["cycle_flags"], "imu_flags": c["imu_flags"]})
+                   "rcs_enabled": c["mode"] == int(Mode.RCS), "flags": c["cycle_flags"], "imu_flags": c["imu_flags"],
+                   "mode": c["mode"]})
     meta = d.header.get("meta", {})
     return FlightRun(scenario=scenario, label="rcs", rcs=True, seed=int(meta.get("seed", 0) or 0), n_valves=n,
                      series=series, summary=summary)

@@ -58,7 +58,8 @@ VALVE_PATHS = ("emulator", "in-process")
 # Simulated truth per cycle, logged as the flight log's "truth" stream.
 TRUTH_FIELDS = ["t_s", "world_t_s", "roll_deg", "pitch_deg", "yaw_deg", "roll_rate_dps", "pitch_rate_dps", "yaw_rate_dps",
                 "deviation_deg", "thrust1_n", "thrust2_n", "thrust3_n", "thrust4_n", "altitude_m", "speed_mps",
-                "accel_mps2", "c1_nm_per_rad", "c2_nms_per_rad", "supply_pressure_pa", "gas_used_g"]
+                "accel_mps2", "c1_nm_per_rad", "c2_nms_per_rad", "supply_pressure_pa", "gas_used_g",
+                "north_m", "east_m"]     # horizontal position from the pad (ŷ, ẑ): the KML export
 
 _R2D = 180.0 / math.pi
 
@@ -212,7 +213,7 @@ def _truth_fn(clock: SimClock, hold: IgnitionHold, world: World) -> Callable[[],
         return (t, hold.since_ignition(t), e[0] * _R2D, e[1] * _R2D, e[2] * _R2D,
                 w[0] * _R2D, w[1] * _R2D, w[2] * _R2D, v.deviation * _R2D, *th4, v.altitude, v.speed,
                 math.sqrt(acc[0] ** 2 + acc[1] ** 2 + acc[2] ** 2), v.c1, v.c2,
-                world.supply.pressure(v.t), world.supply.used_kg * 1e3)
+                world.supply.pressure(v.t), world.supply.used_kg * 1e3, v.s[1], v.s[2])
     return truth
 
 

@@ -138,10 +138,14 @@ def link(args) -> int:
         report = measure(lk, args.count, pump=pump)
     finally:
         close()
-    print(format_report(report, label))
     problems = config_mismatches(report, cfg.link)
-    for p in problems:
-        print(f"MISMATCH: {p}")
+    if getattr(args, "json", False):
+        import json
+        print(json.dumps({**report, "port": label, "mismatches": problems}, indent=2, default=str))
+    else:
+        print(format_report(report, label))
+        for p in problems:
+            print(f"MISMATCH: {p}")
     return 0 if report["answered"] == report["pings"] and not problems else 1
 
 

@@ -154,10 +154,15 @@ def main(args) -> int:
     results += check_link(cfg, sim)
     results += check_disk(cfg, getattr(args, "log_dir", None))
     results += check_clock(cfg)
-    for status, name, detail in results:
-        line(status, name, detail)
     failed = sorted({n for s, n, _ in results if s == FAIL})
     warns = sum(1 for s, _, _ in results if s == WARN)
+    if getattr(args, "json", False):
+        import json
+        print(json.dumps({"checks": [{"status": s, "name": n, "detail": t} for s, n, t in results],
+                          "failed": failed, "warnings": warns, "ready": not failed}, indent=2))
+        return EXIT_FAILED if failed else EXIT_OK
+    for status, name, detail in results:
+        line(status, name, detail)
     if failed:
         print(f"NOT READY: {', '.join(failed)}")
         return EXIT_FAILED

@@ -1,6 +1,7 @@
 """`falco log info|export --csv FILE|plot LOG`: read a flight log (flight or `falco sim`)."""
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import re
@@ -14,6 +15,7 @@ from falco_fsw.flight import flightlog
 from falco_fsw.flight.flightlog import LogError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+APOGEE_DROP_M = 0.5        # the altitude fell this far after its highest point: apogee was passed
 
 # Everything in a log but its numbers is text someone else wrote: printed shortened,
 # with control characters (line breaks, terminal escape sequences) escaped.
@@ -116,9 +118,13 @@ def figures(d: flightlog.FlightLogData) -> dict | None:
         return None
     t_loop, t_world = col["t_s"][flying], col["world_t_s"][flying]
     c = {k: v[flying] for k, v in col.items()}
-    i_apo = int(np.argmax(c["altitude_m"]))
+    alt = np.where(np.isfinite(c["altitude_m"]), c["altitude_m"], -np.inf)
+    i_apo = int(np.argmax(alt))
     out = {"apogee_m": float(c["altitude_m"][i_apo]), "apogee_time_s": float(t_world[i_apo]),
-           "max_speed_mps": float(np.max(c["speed_mps"])), "max_accel_mps2": float(np.max(c["accel_mps2"])),
+           # a log cut short on the way up (power lost, killed) has its highest altitude
+           # at its end: that is not an apogee, and the reader is told so
+           "apogee_reached": bool(alt[i_apo] - alt[-1] > APOGEE_DROP_M),
+           "max_speed_mps": _finite_max(c["speed_mps"]), "max_accel_mps2": _finite_max(c["accel_mps2"]),
            "deviation_at_apogee_deg": float(c["deviation_deg"][i_apo]),
            "gas_used_g": float(c["gas_used_g"][-1]) if "gas_used_g" in c else None,
            "cycles": int(len(d.streams["cycle"]))}
@@ -136,11 +142,36 @@ def figures(d: flightlog.FlightLogData) -> dict | None:
     return out
 
 
+def _jsonable(v):
+    """v as strict JSON: a non-finite float (a hostile or cut-short log) as null."""
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    if v is None or isinstance(v, (str, int, bool)):
+        return v
+    return str(v)
+
+
+def _simulated(d: flightlog.FlightLogData) -> bool:
+    return bool((d.header.get("meta") or {}).get("sim"))
+
+
 def info(args) -> int:
+    import json
     d = _open(args.log)
     if d is None:
         return EXIT_USAGE
     s = summary(d)
+    if getattr(args, "json", False):
+        s["simulated_flight"] = figures(d)
+        s["events_list"] = d.events
+        print(json.dumps(_jsonable(s), indent=2, allow_nan=False))
+        return EXIT_OK
     print(f"{_text(s['path'], 300)}: flight log of {_text(s['vehicle'] or 'unknown vehicle')}, "
           f"{_text(s['software'])}, created {_text(s['created_utc'])}")
     if s["meta"]:
@@ -164,11 +195,23 @@ def info(args) -> int:
     if "loop_overruns" in s:
         print(f"  loop overruns: {s['loop_overruns']}")
     if "compute_median_s" in s:
-        print(f"  cycle compute: median {s['compute_median_s'] * 1e6:.0f} µs, max {s['compute_max_s'] * 1e6:.0f} µs")
+        if _simulated(d):
+            # the SIL's clock stands still while a cycle computes: a 0 µs here would read
+            # as a measurement (the cost of a cycle on a CPU: `make bench`, docs/performance.md)
+            print("  cycle compute: simulated clock, compute time not measured (make bench measures it)")
+        else:
+            print(f"  cycle compute: median {s['compute_median_s'] * 1e6:.0f} µs, "
+                  f"max {s['compute_max_s'] * 1e6:.0f} µs")
     fig = figures(d)
     if fig:
+        shown = dict(fig)
+        if not shown.pop("apogee_reached", True):
+            shown = {("highest_logged_m" if k == "apogee_m" else "highest_logged_time_s" if k == "apogee_time_s"
+                      else "deviation_at_end_deg" if k == "deviation_at_apogee_deg" else k): v
+                     for k, v in shown.items()}
+            print("  the log ends on the way up: no apogee in it (its highest point is shown)")
         print("  simulated flight (truth): " + ", ".join(
-            f"{k} {v:.4g}" for k, v in fig.items() if isinstance(v, float)))
+            f"{k} {v:.4g}" for k, v in shown.items() if isinstance(v, float)))
     end = d.end if isinstance(d.end, dict) else None
     if end is None:
         print("  NO CLOSING RECORD: the writer was stopped before the end (power loss, kill -9, a hang); "
@@ -208,17 +251,73 @@ def export(args) -> int:
     if "cycle" not in d.fields:
         print(f"falco log: {_text(args.log, 300)} has no cycle stream to export", file=sys.stderr)
         return EXIT_USAGE
-    names, data = joined_table(d)
+    csv_path, kml_path = getattr(args, "csv", None), getattr(args, "kml", None)
+    if csv_path is None and kml_path is None:
+        print("falco log export: nothing to export: give --csv FILE and/or --kml FILE ('-': standard output)",
+              file=sys.stderr)
+        return EXIT_USAGE
+    if csv_path == "-" and kml_path == "-":
+        print("falco log export: --csv - and --kml - cannot both go to standard output", file=sys.stderr)
+        return EXIT_USAGE
+    # with '-' the data is standard output: the summary line moves to stderr
+    note = sys.stderr if "-" in (csv_path, kml_path) else sys.stdout
+    if csv_path is not None:
+        names, data = joined_table(d)
+        try:
+            with _open_out(csv_path) as f:
+                w = csv.writer(f)
+                w.writerow([_cell(n) for n in names])
+                for row in data:
+                    w.writerow([f"{v:.9g}" for v in row])
+        except OSError as exc:
+            print(f"falco log: cannot write {csv_path}: {exc.strerror}", file=sys.stderr)
+            return EXIT_FAILED
+        print(f"{'standard output' if csv_path == '-' else _text(csv_path, 300)}: {len(data)} rows, "
+              f"{len(names)} columns ({d.recovery.summary()})", file=note)
+    if kml_path is not None:
+        rc = _export_kml(d, kml_path, note)
+        if rc:
+            return rc
+    return EXIT_OK
+
+
+@contextlib.contextmanager
+def _open_out(path: str):
+    """The file to write, or standard output for '-' (not closed: it is not ours)."""
+    if path == "-":
+        yield sys.stdout
+        sys.stdout.flush()
+    else:
+        with open(path, "w", newline="") as f:
+            yield f
+
+
+def _export_kml(d: flightlog.FlightLogData, path: str, note) -> int:
+    """The simulated truth's trajectory and the logged events as KML, the events also as
+    CSV beside it (a log without truth has no position: a real flight logs none)."""
+    from falco_fsw.app.runlog import run_from_log
+    from falco_fsw.sim import kml
+    if _plot_problem(d) or d.streams.get("truth") is None or not len(d.streams["truth"]):
+        print(f"falco log: {_text(d.path, 300)} has no simulated position (truth stream) to export as KML; "
+              "a flight's log records attitude, not position", file=sys.stderr)
+        return EXIT_USAGE
+    cfg = config_of(d)
+    with np.errstate(over="ignore", invalid="ignore"):
+        run = run_from_log(d, cfg)
+    from falco_fsw.flight.state_machine import Mode
+    site = kml.LaunchSite.from_config(cfg) if cfg is not None else kml.LaunchSite()
+    causes = {e["to_mode"]: str(e.get("cause") or "") for e in d.events
+              if e.get("kind") == "transition" and isinstance(e.get("to_mode"), str)}
+    if "pos_y" not in run.series:
+        print(f"falco log: {_text(d.path, 300)} predates the horizontal position in the truth stream: "
+              "the KML track is drawn straight up", file=sys.stderr)
     try:
-        with open(args.csv, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow([_cell(n) for n in names])
-            for row in data:
-                w.writerow([f"{v:.9g}" for v in row])
+        written = kml.write_kml(path, run, site, name=f"{d.path.name}", mode_names={int(m): m.name for m in Mode},
+                                causes=causes)
     except OSError as exc:
-        print(f"falco log: cannot write {args.csv}: {exc.strerror}", file=sys.stderr)
+        print(f"falco log: cannot write {path}: {exc.strerror}", file=sys.stderr)
         return EXIT_FAILED
-    print(f"{_text(args.csv, 300)}: {len(data)} rows, {len(names)} columns ({d.recovery.summary()})")
+    print(f"{'standard output' if path == '-' else _text(path, 300)}: KML, {written}", file=note)
     return EXIT_OK
 
 

@@ -9,6 +9,7 @@ reads a simulation like a flight.
 """
 from __future__ import annotations
 
+import json
 import sys
 import time
 
@@ -16,6 +17,16 @@ from falco_fsw import config
 from falco_fsw.commands import output_dir
 
 EXIT_OK, EXIT_FAILED = 0, 1
+
+
+def rcs_pitch_yaw_capability_nm(cfg) -> float:
+    """The largest pitch or yaw moment the nozzles make with every valve at most R_max, in
+    the weaker of the two axes and senses: h·R_max on the figure-3 ring (0.135 N·m for
+    FALCO-4), the same sum of arms for any other layout."""
+    from falco_fsw.gnc.rcs_geometry import torque_matrix
+    B = torque_matrix(cfg.rcs.nozzles)
+    r = cfg.rcs.max_thrust_n
+    return float(min(min(B[k][B[k] > 0].sum(), -B[k][B[k] < 0].sum()) for k in (1, 2)) * r)
 
 
 def main(args) -> int:
@@ -34,6 +45,7 @@ def main(args) -> int:
                         log_dir=str(out) if logged else None)
     wall = time.perf_counter() - t0
     report = build_report(args.scenario, args.seed, runs, config_path=args.config, wall_time_s=wall)
+    report["rcs_max_pitch_yaw_torque_nm"] = rcs_pitch_yaw_capability_nm(cfg)
     write_report(out / "report.json", report)
     logs = []
     for label, run in runs.items():
@@ -47,8 +59,24 @@ def main(args) -> int:
         print(f"falco sim: no plots ({exc}); pip install 'falco-fsw[plot]'", file=sys.stderr)
     else:
         plots = write_plots(out, runs, report)
+    kml_note = []
+    if getattr(args, "kml", None):
+        from falco_fsw.flight.state_machine import Mode
+        from falco_fsw.sim import kml
+        run = runs.get("rcs") or runs["no_rcs"]
+        try:
+            written = kml.write_kml(args.kml, run, kml.LaunchSite.from_config(cfg),
+                                    name=f"falco sim {args.scenario} seed {args.seed} ({run.label})",
+                                    mode_names={int(m): m.name for m in Mode})
+        except OSError as exc:
+            print(f"falco sim: cannot write {args.kml}: {exc.strerror}", file=sys.stderr)
+            return EXIT_FAILED
+        kml_note = [f"{args.kml} ({written})"]
+    if getattr(args, "json", False):
+        print(json.dumps(report, indent=2, allow_nan=False))
+        return EXIT_OK
     print(summary_table(report))
     flown = sum(r.summary["cycles"] for r in runs.values())
     print(f"{len(runs)} flight(s), {flown} cycles in {wall:.2f} s wall; wrote {out}/report.json, "
-          + ", ".join([TELEMETRY_FILES[k] for k in runs] + logs + list(plots)))
+          + ", ".join([TELEMETRY_FILES[k] for k in runs] + logs + list(plots) + kml_note))
     return EXIT_OK

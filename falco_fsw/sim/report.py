@@ -154,12 +154,17 @@ def summary_table(report: Report) -> str:
     lines = [f"falco sim --scenario {report['scenario']} --seed {report['seed']}"]
     if report["scenario"] == "paper-flight":
         lines.append(f"{'quantity':<40} {'paper':>8} {'sim':>8}  {'tolerance':<18} ok")
+        limit = not report["checks"].get("deviation_rcs", {"ok": True})["ok"]
         for key, c in report["checks"].items():
+            verdict = "yes" if c["ok"] else "NO (limit, below)" if key == "deviation_rcs" else "NO"
             lines.append(f"{c['label']:<40} {_fmt(c['paper']):>8} {_fmt(c['sim']):>8}  {c['tolerance']:<18} "
-                         f"{'yes' if c['ok'] else 'NO'}")
-        if not report["checks"].get("deviation_rcs", {"ok": True})["ok"]:
-            lines.append("  (the RCS's 0.13 N·m cannot hold the nose off the relative wind at these "
-                         "airspeeds: docs/simulation.md, \"What the RCS can do\")")
+                         f"{verdict}")
+        if limit:
+            tq = report.get("rcs_max_pitch_yaw_torque_nm")
+            moment = f"largest pitch/yaw moment, {tq:.3g} N·m (h·R_max)," if tq is not None else "moment"
+            lines.append(f"  NO on the RCS row is the documented physical limit, not a failure: the RCS's "
+                         f"{moment} cannot hold the nose off the relative wind at these airspeeds "
+                         "(docs/simulation.md, \"What the RCS can do\"); the flight itself is fine")
         r = report["runs"]
         for label in ("rcs", "no_rcs"):
             if label in r:
