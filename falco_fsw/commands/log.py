@@ -381,9 +381,14 @@ def plot(args) -> int:
         return EXIT_FAILED
     # an inf duty cast to counts, 1e308 rad in degrees: drawn as whatever they become
     with np.errstate(over="ignore", invalid="ignore"):
-        run = run_from_log(d, config_of(d))
+        cfg = config_of(d)
+        run = run_from_log(d, cfg)
+        run.summary["title"] = f"log {d.path.name}"
+        from falco_fsw.flight.state_machine import Mode
+        from falco_fsw.sim.report import rcs_capability
         try:
-            files = write_plots(out, {"rcs": run}, {})
+            files = write_plots(out, {"rcs": run}, {}, mode_names={int(m): m.name for m in Mode},
+                                capability=rcs_capability(cfg) if cfg is not None else None)
         except (ValueError, OverflowError) as exc:
             # matplotlib cannot scale an axis over numbers such as 1e308 (it raises from
             # its tick locator); the log is readable, its numbers are not drawable

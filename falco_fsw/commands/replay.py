@@ -23,7 +23,7 @@ import stat
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable, Optional
 
 import numpy as np
 
@@ -186,7 +186,30 @@ class ReplayResult:
     cycle_faults: int
 
 
-def run_replay(cfg: Config, log: FlyARocketLog) -> ReplayResult:
+class Progress:
+    """"replaying 41 %" on one stderr line, rewritten in place, when stderr is a
+    terminal; nothing otherwise (a pipe or a log file wants no carriage returns)."""
+
+    def __init__(self, what: str, stream: Any = None) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.what, self.last = what, -1
+        self.on = bool(getattr(self.stream, "isatty", lambda: False)())
+
+    def __call__(self, done: int, total: int) -> None:
+        pct = 100 * done // max(total, 1)
+        if self.on and pct != self.last:
+            self.last = pct
+            self.stream.write(f"\r{self.what} {pct:3d} %")
+            self.stream.flush()
+
+    def end(self) -> None:
+        if self.on:
+            self.stream.write("\r\033[K")        # erase the line: the report follows
+            self.stream.flush()
+
+
+def run_replay(cfg: Config, log: FlyARocketLog, progress: Optional[Callable[[int, int], None]] = None
+               ) -> ReplayResult:
     from falco_fsw.app.cycle import build_cycle
     n = len(cfg.rcs.nozzles)
     cycle = build_cycle(cfg, ReplayImuPort(log), RecordingValves(n))
@@ -195,6 +218,8 @@ def run_replay(cfg: Config, log: FlyARocketLog) -> ReplayResult:
     thr = np.empty((N, n)); duty = np.empty((N, n), dtype=np.int32)
     flags = np.empty(N, dtype=np.int64); iflags = np.empty(N, dtype=np.int64)
     for k in range(N):
+        if progress is not None and k % 256 == 0:
+            progress(k, N)
         r = cycle.step(float(log.t_s[k]))
         q[k], w[k], tau[k], thr[k], duty[k] = r.q, r.omega, r.tau_demand, r.thrust_n, r.duty_counts
         flags[k], iflags[k] = r.flags, r.imu_flags
@@ -284,7 +309,8 @@ def plot(res: ReplayResult, out_dir: Path, cfg: Config) -> list[Path]:
     angle recorded and estimated, and their difference."""
     from falco_fsw.sim import plots as simplots
     out_dir = Path(out_dir)
-    names = simplots.write_plots(out_dir, {"rcs": as_flight_run(res, cfg)}, {})
+    from falco_fsw.sim.report import rcs_capability
+    names = simplots.write_plots(out_dir, {"rcs": as_flight_run(res, cfg)}, {}, capability=rcs_capability(cfg))
     paths = []
     for name in names:
         if name in _NOT_MEANINGFUL:
@@ -294,7 +320,8 @@ def plot(res: ReplayResult, out_dir: Path, cfg: Config) -> list[Path]:
     plt = simplots._plt()
     d = 180.0 / math.pi
     lg = res.log
-    fig, axs = plt.subplots(4, 1, sharex=True, figsize=(10, 10))
+    # constrained layout: the suptitle sits just above the axes (the default left a band)
+    fig, axs = plt.subplots(4, 1, sharex=True, figsize=(10, 10), layout="constrained")
     rec = lg.q_rec.copy()
     rec[:, 0] = wrap(rec[:, 0])
     est = res.q_est.copy()
@@ -358,7 +385,11 @@ def main(args: argparse.Namespace) -> int:
     except ReplayFormatError as exc:         # a file that is no record to replay: bad input
         print(f"falco replay: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    res = run_replay(cfg, log)
+    prog = Progress(f"falco replay: {Path(log.path).name}:")
+    try:
+        res = run_replay(cfg, log, progress=prog)
+    finally:
+        prog.end()
     rep = report(res)
     out = output_dir(args.out, "falco replay")
     if out is None:

@@ -19,20 +19,11 @@ from falco_fsw.commands import output_dir
 EXIT_OK, EXIT_FAILED = 0, 1
 
 
-def rcs_pitch_yaw_capability_nm(cfg) -> float:
-    """The largest pitch or yaw moment the nozzles make with every valve at most R_max, in
-    the weaker of the two axes and senses: h·R_max on the figure-3 ring (0.135 N·m for
-    FALCO-4), the same sum of arms for any other layout."""
-    from falco_fsw.gnc.rcs_geometry import torque_matrix
-    B = torque_matrix(cfg.rcs.nozzles)
-    r = cfg.rcs.max_thrust_n
-    return float(min(min(B[k][B[k] > 0].sum(), -B[k][B[k] < 0].sum()) for k in (1, 2)) * r)
-
-
 def main(args) -> int:
     cfg = config.load(args.config)
     from falco_fsw.app.scenarios import run_scenario
-    from falco_fsw.sim.report import TELEMETRY_FILES, build_report, summary_table, write_report, write_telemetry
+    from falco_fsw.sim.report import (TELEMETRY_FILES, build_report, rcs_capability, summary_table,
+                                      write_report, write_telemetry)
 
     out = output_dir(args.out, "falco sim")
     if out is None:
@@ -45,7 +36,8 @@ def main(args) -> int:
                         log_dir=str(out) if logged else None)
     wall = time.perf_counter() - t0
     report = build_report(args.scenario, args.seed, runs, config_path=args.config, wall_time_s=wall)
-    report["rcs_max_pitch_yaw_torque_nm"] = rcs_pitch_yaw_capability_nm(cfg)
+    capability = rcs_capability(cfg)
+    report["rcs_max_pitch_yaw_torque_nm"] = capability["max_pitch_yaw_torque_nm"]
     write_report(out / "report.json", report)
     logs = []
     for label, run in runs.items():
@@ -58,7 +50,10 @@ def main(args) -> int:
         plots = []
         print(f"falco sim: no plots ({exc}); pip install 'falco-fsw[plot]'", file=sys.stderr)
     else:
-        plots = write_plots(out, runs, report)
+        from falco_fsw.flight.state_machine import Mode
+        plots = write_plots(out, runs, report, mode_names={int(m): m.name for m in Mode}, capability=capability)
+        if "rcs" not in runs:
+            plots.append("(no thrusts.png: with --no-rcs every thrust is zero)")
     kml_note = []
     if getattr(args, "kml", None):
         from falco_fsw.flight.state_machine import Mode

@@ -24,7 +24,7 @@ import numpy as np
 
 from falco_fsw.sim.flightrun import COLUMNS, FlightRun
 
-__all__ = ["PAPER", "build_report", "write_report", "write_telemetry", "telemetry_columns",
+__all__ = ["PAPER", "rcs_capability", "build_report", "write_report", "write_telemetry", "telemetry_columns",
            "summary_table", "TELEMETRY_FILES", "REPORT_KEYS"]
 
 REPORT_KEYS = ("apogee_m", "apogee_time_s", "max_speed_mps", "max_accel_mps2", "speed_at_rcs_on_mps",
@@ -46,6 +46,19 @@ PAPER = {
 }
 PAPER_DEVIATION = {"no_rcs": 90.0, "rcs": 30.0}       # figure 19, deg at apogee
 NO_RCS_MIN_DEG = 60.0
+
+
+def rcs_capability(cfg: Any) -> dict[str, float]:
+    """What the nozzles can give with every valve at most R_max: R_max itself, the
+    largest pitch or yaw moment in the weaker of the two axes and senses (h·R_max on the
+    figure-3 ring: 0.135 N·m for FALCO-4; the same sum of arms for any layout) and the
+    largest pure roll moment (eq. 48)."""
+    from falco_fsw.gnc.rcs_geometry import nozzle_geometry, torque_matrix
+    B = torque_matrix(cfg.rcs.nozzles)
+    r = float(cfg.rcs.max_thrust_n)
+    py = min(min(float(B[k][B[k] > 0].sum()), float(-B[k][B[k] < 0].sum())) for k in (1, 2))
+    return {"max_thrust_n": r, "max_pitch_yaw_torque_nm": py * r,
+            "max_roll_torque_nm": nozzle_geometry(cfg.rcs.nozzles).max_roll_torque_nm(r)}
 
 
 def _clean(v: Any) -> Any:

@@ -169,3 +169,12 @@ def test_bench_link_json(capsys):
 def test_quiet_prints_nothing_on_stdout(capsys, tmp_path):
     assert cli.main(["check", "--sim", "--log-dir", str(tmp_path), "--quiet"]) in (0, 1)
     assert capsys.readouterr().out == ""
+
+
+def test_sim_plots_both_attitudes_and_no_thrusts_without_rcs(flown, tmp_path, capsys):
+    d, _ = flown
+    names = {p.name for p in (d / "out").glob("*.png")}
+    assert {"attitude.png", "attitude_no_rcs.png", "thrusts.png", "aero.png", "supply.png"} <= names
+    assert cli.main(["sim", "--no-rcs", "--out", str(tmp_path)]) == 0
+    assert "no thrusts.png" in capsys.readouterr().out
+    assert not (tmp_path / "thrusts.png").exists()          # every thrust would be zero
