@@ -9,12 +9,14 @@ FALCO  := $(VENV)/bin/falco
 DEBIAN_PACKAGES := clang lld llvm msp430mcu libclang-rt-14-dev
 SIM_OUT ?= sim-out
 
-.PHONY: sim test bench firmware deps venv clean help
+.PHONY: sim test bench bench-reference firmware deps venv clean help
+BENCH_OUT ?= benchmarks/out/results.json
 
 help:
 	@echo "make sim     set up and fly FALCO-4 in simulation (report and plots in $(SIM_OUT)/)"
 	@echo "make test    set up and run the whole test suite"
-	@echo "make bench   run the benchmarks (benchmarks/results.json)"
+	@echo "make bench   run the benchmarks ($(BENCH_OUT), not tracked)"
+	@echo "make bench-reference  run them and update the committed benchmarks/results.json"
 	@echo "make firmware  cross-build the MSP430 image"
 
 $(VENV)/.installed-%: pyproject.toml
@@ -22,6 +24,8 @@ $(VENV)/.installed-%: pyproject.toml
 	  { echo "falco-fsw needs Python >= 3.11 (found $$($(PYTHON) --version))"; exit 1; }
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || \
 	  { echo "python venv failed: on Debian, apt-get install python3-venv"; exit 1; }
+	@echo "setting up $(VENV): pip installs falco-fsw[$*] and its dependencies (numpy, scipy, matplotlib...);"
+	@echo "  about a minute the first time, quiet while it downloads; later runs skip this step"
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[$*]'
 	@touch $@
@@ -45,9 +49,16 @@ test: deps $(VENV)/.installed-test
 	$(VENV)/bin/mypy falco_fsw/gnc falco_fsw/flight falco_fsw/app
 	$(PY) -m pytest -q
 
+# a run's figures go to an untracked file (a run is this machine, today); the committed
+# reference run is replaced only on purpose, by bench-reference
 bench: deps $(VENV)/.installed-test
 	$(MAKE) -C firmware/msp430 all host
-	$(PY) benchmarks/run.py
+	@mkdir -p $(dir $(BENCH_OUT))
+	$(PY) benchmarks/run.py --out $(BENCH_OUT)
+
+bench-reference: deps $(VENV)/.installed-test
+	$(MAKE) -C firmware/msp430 all host
+	$(PY) benchmarks/run.py --out benchmarks/results.json
 
 firmware: deps
 	$(MAKE) -C firmware/msp430 all

@@ -2,7 +2,7 @@
 """`make bench`: what a control cycle costs, against its peers and the Pi 1's budget.
 
     python3 benchmarks/run.py [--quick] [--only cycle,alloc,loop,sil,startup,firmware]
-                              [--out benchmarks/results.json]
+                              [--out benchmarks/out/results.json]
 
 Prints a table and writes results.json; every figure has median, p99 and n, all
 measured in this run (baselines too). --quick runs every group with few iterations
@@ -229,7 +229,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="few iterations: proves the harness, not the figures")
     ap.add_argument("--only", default=",".join(GROUPS), help="comma-separated groups: " + ",".join(GROUPS))
-    ap.add_argument("--out", default=os.path.join(ROOT, "benchmarks", "results.json"))
+    # a run goes to an untracked file; the committed reference (results.json) only with --out
+    ap.add_argument("--out", default=os.path.join(ROOT, "benchmarks", "out", "results.json"))
     ap.add_argument("--markdown", metavar="PATH", help="also write the tables as Markdown")
     args = ap.parse_args(argv)
     groups = [g.strip() for g in args.only.split(",") if g.strip()]

@@ -1,12 +1,12 @@
 """report.json, telemetry CSVs and the summary table of `falco sim`.
 
-report.json: the issue's keys first — apogee_m, apogee_time_s, max_speed_mps,
+report.json: the headline keys first — apogee_m, apogee_time_s, max_speed_mps,
 max_accel_mps2, speed_at_rcs_on_mps, c1_at_rcs_on, c2_at_rcs_on,
 deviation_at_apogee_deg {rcs, no_rcs}, gas_used_g, loop_overruns, cycles — taken
 from the RCS flight when it was flown (else from the uncontrolled one), then extras:
 every run's full summary, the paper's figures and the checks against them.
 
-Telemetry: one row per control cycle, truth from the simulated vehicle. The issue's
+Telemetry: one row per control cycle, truth from the simulated vehicle. The headline
 columns first (thrustN_n are the thrusts the valves *gave*, after the supply
 pressure), then the loop's own view (estimate, demand, commanded thrusts, duties),
 the aerodynamics, the supply, flags, and `run` (rcs / no_rcs). telemetry.csv holds
@@ -34,7 +34,7 @@ TELEMETRY_FILES = {"rcs": "telemetry.csv", "no_rcs": "telemetry_no_rcs.csv"}
 # report.json as a dict: JSON values (numbers, None, strings, nested dicts of them).
 Report = dict[str, Any]
 
-# paper-notes.md, "Numbers the flight simulation must reproduce", and the issue's
+# paper-notes.md, "Numbers the flight simulation must reproduce", and the
 # tolerances. (key, label, paper value, kind, tolerance)
 PAPER = {
     "max_accel_mps2": ("peak acceleration, m/s²", 78.9, "rel", 0.10),
