@@ -27,13 +27,17 @@ def _log_dir_problem(path: str) -> str | None:
     its output, and the usual cause (not root, the default /var/lib/falco/flights) has
     a one-word fix."""
     from pathlib import Path
-    d = Path(path)
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        return f"cannot create the flight log directory {d} ({exc.strerror})"
-    if not os.access(d, os.W_OK | os.X_OK):
-        return f"the flight log directory {d} is not writable by uid {os.getuid()}"
+    d = Path(path).absolute()
+    # nothing is created here (a start that fails on its devices leaves no directory):
+    # the nearest existing ancestor must be a directory we may write, as mkdir will need
+    probe = d
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"cannot create the flight log directory {d} ({probe} is not a directory)"
+    if not os.access(probe, os.W_OK | os.X_OK):
+        what = "is not writable" if probe == d else f"cannot be created in {probe}"
+        return f"the flight log directory {d} {what} by uid {os.getuid()}"
     return None
 
 

@@ -287,7 +287,9 @@ def _wait_line(proc, words):
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_sigterm_sigint_mid_flight_shut_flush_exit_0(tmp_path, sig):
+def test_sigterm_sigint_mid_flight_shut_flush_exit_128_plus_signal(tmp_path, sig):
+    # a clean shutdown (valves shut, log flushed) whose exit code says it was stopped:
+    # 130 for Ctrl-C, 143 for SIGTERM, as every falco command (README, issue 13)
     proc = _spawn_fly(tmp_path)
     try:
         _wait_line(proc, "PAD -> BOOST")          # in flight, valves armed
@@ -295,7 +297,7 @@ def test_sigterm_sigint_mid_flight_shut_flush_exit_0(tmp_path, sig):
         rest = proc.communicate(timeout=60)[0]
     finally:
         proc.kill()
-    assert proc.returncode == 0, rest
+    assert proc.returncode == 128 + int(sig), rest
     d = flightlog.read(next(tmp_path.glob("*.flog")))
     assert d.recovery.closed and d.recovery.dropped == []
     assert d.end["reason"] == f"shutdown: signal {signal.Signals(sig).name}"
