@@ -9,6 +9,7 @@ reads a simulation like a flight.
 """
 from __future__ import annotations
 
+import json
 import sys
 import time
 
@@ -21,7 +22,8 @@ EXIT_OK, EXIT_FAILED = 0, 1
 def main(args) -> int:
     cfg = config.load(args.config)
     from falco_fsw.app.scenarios import run_scenario
-    from falco_fsw.sim.report import TELEMETRY_FILES, build_report, summary_table, write_report, write_telemetry
+    from falco_fsw.sim.report import (TELEMETRY_FILES, build_report, rcs_capability, summary_table,
+                                      write_report, write_telemetry)
 
     out = output_dir(args.out, "falco sim")
     if out is None:
@@ -34,6 +36,8 @@ def main(args) -> int:
                         log_dir=str(out) if logged else None)
     wall = time.perf_counter() - t0
     report = build_report(args.scenario, args.seed, runs, config_path=args.config, wall_time_s=wall)
+    capability = rcs_capability(cfg)
+    report["rcs_max_pitch_yaw_torque_nm"] = capability["max_pitch_yaw_torque_nm"]
     write_report(out / "report.json", report)
     logs = []
     for label, run in runs.items():
@@ -46,9 +50,28 @@ def main(args) -> int:
         plots = []
         print(f"falco sim: no plots ({exc}); pip install 'falco-fsw[plot]'", file=sys.stderr)
     else:
-        plots = write_plots(out, runs, report)
+        from falco_fsw.flight.state_machine import Mode
+        plots = write_plots(out, runs, report, mode_names={int(m): m.name for m in Mode}, capability=capability)
+        if "rcs" not in runs:
+            plots.append("(no thrusts.png: with --no-rcs every thrust is zero)")
+    kml_note = []
+    if getattr(args, "kml", None):
+        from falco_fsw.flight.state_machine import Mode
+        from falco_fsw.sim import kml
+        run = runs.get("rcs") or runs["no_rcs"]
+        try:
+            written = kml.write_kml(args.kml, run, kml.LaunchSite.from_config(cfg),
+                                    name=f"falco sim {args.scenario} seed {args.seed} ({run.label})",
+                                    mode_names={int(m): m.name for m in Mode})
+        except OSError as exc:
+            print(f"falco sim: cannot write {args.kml}: {exc.strerror}", file=sys.stderr)
+            return EXIT_FAILED
+        kml_note = [f"{args.kml} ({written})"]
+    if getattr(args, "json", False):
+        print(json.dumps(report, indent=2, allow_nan=False))
+        return EXIT_OK
     print(summary_table(report))
     flown = sum(r.summary["cycles"] for r in runs.values())
     print(f"{len(runs)} flight(s), {flown} cycles in {wall:.2f} s wall; wrote {out}/report.json, "
-          + ", ".join([TELEMETRY_FILES[k] for k in runs] + logs + list(plots)))
+          + ", ".join([TELEMETRY_FILES[k] for k in runs] + logs + list(plots) + kml_note))
     return EXIT_OK
