@@ -167,10 +167,11 @@ estimator:                        # docs/estimator.md
   rate_std_rps: 0.002             # = imu.noise.gyro_noise_std_rps (the record has no raw gyro)
   initial_angle_std_rad: 0.05
   initial_rate_std_rps: 0.1
-  # filterpy: the flight filter is filterpy's ExtendedKalmanFilter (predict/update).
-  # lean: the same equations on floats without importing filterpy and scipy: start-up
-  # about 0.9 s shorter here (tens of seconds on a Pi 1), ~2x cheaper per cycle.
-  filter: filterpy
+  # generated: gnc/ekf_generated.py (tools/gen_ekf.py), the same EKF on plain floats,
+  # filterpy and scipy never imported (start-up ~0.7 s shorter here, tens of seconds on
+  # a Pi 1). filterpy: filterpy's ExtendedKalmanFilter, the oracle it is tested against.
+  # lean: the same equations on floats and small numpy arrays.
+  filter: generated
 
 flight:                           # flight state machine and service (docs/service.md)
   liftoff_source: accel           # no umbilical line wired by default

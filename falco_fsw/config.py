@@ -271,10 +271,13 @@ class Estimator:
     rate_std_rps: float = spec(gt=0, unit="rad/s", doc="measurement noise of the body rates")
     initial_angle_std_rad: float = spec(gt=0, unit="rad")
     initial_rate_std_rps: float = spec(gt=0, unit="rad/s")
-    filter: str = spec(choices=("filterpy", "lean"),
-                       doc="filterpy: filterpy's ExtendedKalmanFilter predict/update run every cycle; "
-                           "lean: the same equations on floats, filterpy (and scipy) never imported "
-                           "(faster start-up and cycle, docs/estimator.md)")
+    filter: str = spec(choices=("generated", "filterpy", "lean"),
+                       doc="generated: gnc/ekf_generated.py (tools/gen_ekf.py), plain floats, sequential "
+                           "scalar updates, filterpy (and scipy) never imported; "
+                           "filterpy: filterpy's ExtendedKalmanFilter predict/update run every cycle "
+                           "(the oracle the generated filter is tested against); "
+                           "lean: the same equations on floats and small numpy arrays "
+                           "(docs/estimator.md)")
 
 
 @dataclass(frozen=True)

@@ -80,7 +80,7 @@ def _cycle_probe(filter_kind: str, checks: str):
     assert r.returncode == 0, r.stderr
 
 
-def test_default_flight_filter_is_filterpys():
+def test_filterpy_choice_flies_filterpys_filter():
     """estimator.filter: filterpy — the cycle's EKF is filterpy's ExtendedKalmanFilter from the start."""
     _cycle_probe("filterpy",
                  "assert 'filterpy' in sys.modules\n"

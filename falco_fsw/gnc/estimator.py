@@ -28,7 +28,16 @@ samples beyond MAX_RATE_RPS / MAX_ANGLE_RAD are unusable too, and a prediction o
 update that would leave x or P non-finite or beyond those limits is undone.
 
 Implementation, chosen by cfg.estimator.filter:
-- "filterpy" (the default): the filter is filterpy's ExtendedKalmanFilter (.kf, built
+- "generated" (the default): gnc/ekf_generated.py, written by tools/gen_ekf.py from
+  these equations (sympy derives h, H = ∂h/∂x, F P Fᵀ + Q and W_η⁻¹): plain floats, P
+  kept once (21 floats), the measurements as sequential scalar updates linearised at
+  the prior — for a diagonal R exactly the batch update, without an inverse. It never
+  imports filterpy nor scipy nor calls numpy inside predict/update; its x and P are
+  tuples (AttitudeEKF.x, .P give arrays). Tests hold it to filterpy's
+  ExtendedKalmanFilter (the oracle) on simulated flights and the 2015 recording.
+  Reading .kf gives a filterpy filter built from its current x, P, F, Q, R (a copy:
+  writing to it does not steer this filter).
+- "filterpy": the filter is filterpy's ExtendedKalmanFilter (.kf, built
   at construction) and every cycle runs its predict(u) — with B = [½T² G; T G],
   G = W_η⁻¹ J⁻¹ — and its update(z, HJacobian, Hx, R, residual) with the functions
   below. Importing filterpy imports scipy: 0.85-0.96 s here, alone most of the 1 s
@@ -49,6 +58,7 @@ from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
+from falco_fsw.gnc import ekf_generated as _gen
 from falco_fsw.gnc.model import wrap_angle
 from falco_fsw.gnc.small_linalg import inv3
 from falco_fsw.messages import AttitudeEstimate, ImuSample
@@ -165,16 +175,43 @@ def _input_matrix(phi: float, theta: float, Jinv: Sequence[Sequence[float]], dt:
                    (dt * g1[0], dt * g1[1], dt * g1[2]), (dt * g2[0], dt * g2[1], dt * g2[2])))
 
 
+FILTERS = ("generated", "filterpy", "lean")
+
+
+def _sym_to_full(P: Sequence[float]) -> FloatArray:
+    M = np.empty((6, 6))
+    for k, (i, j) in enumerate(_gen.P_INDEX):
+        M[i, j] = M[j, i] = P[k]
+    return M
+
+
+def _full_to_sym(M: FloatArray) -> tuple[float, ...]:
+    return tuple(float(M[i, j]) for i, j in _gen.P_INDEX)
+
+
 class AttitudeEKF:
     def __init__(self, J: ArrayLike, process_accel_std_rps2: float, angle_std_rad: float, rate_std_rps: float,
-                 initial_angle_std_rad: float, initial_rate_std_rps: float, fast: bool = False) -> None:
+                 initial_angle_std_rad: float, initial_rate_std_rps: float, fast: bool = False,
+                 kind: str | None = None) -> None:
+        """kind: one of FILTERS (cfg.estimator.filter); None: "lean" if fast else "filterpy"."""
         self.J: FloatArray = np.asarray(J, dtype=float)
         # numpy's stubs type inv() as floating[Any]; of a float64 matrix it is float64
         self.Jinv = cast("FloatArray", np.linalg.inv(self.J))
         self._Jinv_rows: list[list[float]] = self.Jinv.tolist()
+        self._jinv9 = tuple(v for row in self._Jinv_rows for v in row)
         self.sigma_a = float(process_accel_std_rps2)
-        self.fast = bool(fast)
-        # filterpy's filter; or, in the lean mode, its fields alone until .kf is read
+        if kind is None:
+            kind = "lean" if fast else "filterpy"
+        if kind not in FILTERS:
+            raise ValueError(f"estimator filter must be one of {FILTERS}, got {kind!r}")
+        self.kind = kind
+        self.generated = kind == "generated"
+        self.fast = kind != "filterpy"
+        # the generated filter's state: x (6 floats) and P (21 floats, ekf_generated.P_INDEX)
+        self._x: tuple[float, ...] = (0.0,) * 6
+        self._P: tuple[float, ...] = _full_to_sym(np.eye(6))
+        self._dtf = self._q11 = self._q12 = self._q22 = 0.0
+        # filterpy's filter; or, in the lean and generated modes, its fields alone until .kf is read
         self._kf: _LeanState | _FilterpyEKF = _LeanState() if self.fast else _filterpy_ekf()
         self._kf.x = np.zeros(6)
         self._R_full = np.diag([angle_std_rad ** 2] * 3 + [rate_std_rps ** 2] * 3)
@@ -183,6 +220,7 @@ class AttitudeEKF:
         self._r_rate = float(rate_std_rps) ** 2
         self._kf.R = self._R_full
         self._P0 = np.diag([initial_angle_std_rad ** 2] * 3 + [initial_rate_std_rps ** 2] * 3)
+        self._P0_sym = _full_to_sym(self._P0)
         self._dt_cached: float | None = None
         self.initialized = False
         self.t_s = 0.0
@@ -191,17 +229,33 @@ class AttitudeEKF:
         self.skipped = 0
 
     @classmethod
-    def from_config(cls, cfg: Config, fast: bool | None = None) -> AttitudeEKF:
-        """fast: None follows cfg.estimator.filter ("lean" is fast)."""
+    def from_config(cls, cfg: Config, fast: bool | None = None, kind: str | None = None) -> AttitudeEKF:
+        """kind None and fast None: cfg.estimator.filter; fast True/False: "lean"/"filterpy"."""
         e = cfg.estimator
-        if fast is None:
-            fast = e.filter == "lean"
+        if kind is None:
+            kind = e.filter if fast is None else ("lean" if fast else "filterpy")
         return cls(cfg.vehicle.inertia_kgm2, e.process_accel_std_rps2, e.angle_std_rad, e.rate_std_rps,
-                   e.initial_angle_std_rad, e.initial_rate_std_rps, fast=fast)
+                   e.initial_angle_std_rad, e.initial_rate_std_rps, kind=kind)
+
+    @property
+    def x(self) -> FloatArray:
+        """The state (φ, θ, ψ, φ̇, θ̇, ψ̇) as a new array."""
+        return np.array(self._x) if self.generated else np.array(self._kf.x, dtype=float)
+
+    @property
+    def P(self) -> FloatArray:
+        """The state covariance, 6×6, as a new array."""
+        return _sym_to_full(self._P) if self.generated else np.array(self._kf.P, dtype=float)
 
     @property
     def kf(self) -> _FilterpyEKF:
-        """filterpy's ExtendedKalmanFilter holding x, P, F, Q, R, B (built on first read)."""
+        """filterpy's ExtendedKalmanFilter holding x, P, F, Q, R, B (built on first read;
+        for the generated filter, a new copy of its state at every read)."""
+        if self.generated:
+            snap = _filterpy_ekf()
+            snap.x, snap.P = self.x, self.P
+            snap.F, snap.Q, snap.R = self._kf.F, self._kf.Q, self._kf.R
+            return snap
         k = self._kf
         if isinstance(k, _LeanState):
             real = _filterpy_ekf()
@@ -222,15 +276,19 @@ class AttitudeEKF:
             x[3:] = np.asarray(qdot0, dtype=float)
         x[0] = wrap_angle(float(x[0]))
         x[2] = wrap_angle(float(x[2]))
-        self._kf.x = x
-        self._kf.P = self._P0.copy()
+        if self.generated:
+            self._x = tuple(x.tolist())
+            self._P = self._P0_sym
+        else:
+            self._kf.x = x
+            self._kf.P = self._P0.copy()
         self.t_s = float(t_s)
         self.initialized = True
         self.degraded = False
 
     @property
     def estimate(self) -> AttitudeEstimate:
-        f, t, s, p, qt, qs = self._kf.x.tolist()
+        f, t, s, p, qt, qs = self._x if self.generated else self._kf.x.tolist()
         sf, cf, st, ct = math.sin(f), math.cos(f), math.sin(t), math.cos(t)
         omega = np.array([p - st * qs, cf * qt + sf * ct * qs, -sf * qt + cf * ct * qs])  # eq. (20)
         return AttitudeEstimate(t_s=self.t_s, q=np.array([f, t, s]), qdot=np.array([p, qt, qs]),
@@ -247,6 +305,9 @@ class AttitudeEKF:
         g1, g2 = 0.5 * dt * dt, dt
         s2 = self.sigma_a ** 2
         q11, q12, q22 = s2 * g1 * g1, s2 * g1 * g2, s2 * g2 * g2
+        self._dtf, self._q11, self._q12, self._q22 = dt, q11, q12, q22
+        self._dt_cached = dt
+        # (the generated predict takes the floats; F and Q below serve filterpy, and a .kf copy)
         z = 0.0
         # F = [[I, dt I], [0, I]]; Q = σ_a² G Gᵀ per axis, G = (dt²/2, dt)
         self._kf.F = np.array([[1.0, z, z, dt, z, z], [z, 1.0, z, z, dt, z], [z, z, 1.0, z, z, dt],
@@ -268,6 +329,16 @@ class AttitudeEKF:
             tau = [0.0, 0.0, 0.0]
         if not math.isfinite(tau[0] + tau[1] + tau[2]):
             tau = [0.0, 0.0, 0.0]
+        if self.generated:
+            xg = self._x
+            if abs(math.cos(xg[1])) < 1e-6:      # gimbal lock: no usable Euler acceleration
+                ag: Sequence[float] = (0.0, 0.0, 0.0)
+            else:
+                ag = _gen.euler_accel(xg[0], xg[1], self._jinv9, tau)
+            xn, Pn = _gen.predict(xg, self._P, ag, dt, self._dtf, self._q11, self._q12, self._q22)
+            if self._commit(xn, Pn):
+                self.t_s += dt
+            return
         x = kf.x
         x_before, P_before = x, kf.P
         if self.fast:
@@ -290,6 +361,19 @@ class AttitudeEKF:
         kf.x[0] = wrap_angle(float(kf.x[0]))
         kf.x[2] = wrap_angle(float(kf.x[2]))
         self.t_s += dt
+
+    def _commit(self, x: Sequence[float], P: Sequence[float]) -> bool:
+        """The generated filter's new x, P, when finite and within the limits (roll and
+        yaw wrapped); False, and nothing changed, otherwise."""
+        _, t, s, p, qt, qs = x
+        if not (-MAX_ANGLE_RAD <= t <= MAX_ANGLE_RAD and -MAX_ANGLE_RAD <= s <= MAX_ANGLE_RAD
+                and -MAX_RATE_RPS <= p <= MAX_RATE_RPS and -MAX_RATE_RPS <= qt <= MAX_RATE_RPS
+                and -MAX_RATE_RPS <= qs <= MAX_RATE_RPS
+                and math.isfinite(P[0] + P[6] + P[11] + P[15] + P[18] + P[20])):   # P's trace
+            return False
+        self._x = (wrap_angle(x[0]), t, wrap_angle(x[2]), p, qt, qs)
+        self._P = tuple(P)
+        return True
 
     def _finite(self) -> bool:
         """x and P finite and x within the plausibility limits."""
@@ -323,6 +407,21 @@ class AttitudeEKF:
         if not ok:
             self.skipped += 1
             self.degraded = True
+            return self.estimate
+        if self.generated:
+            if eu is not None:
+                eu.extend(gyro)
+                xn, Pn, _y = _gen.update_full(self._x, self._P, eu, self._r_angle, self._r_rate)
+            else:
+                xn, Pn, _y = _gen.update_rates(self._x, self._P, gyro, self._r_rate)
+            if not self._commit(xn, Pn):
+                self.skipped += 1
+                self.degraded = True
+                return self.estimate
+            if math.isfinite(t):
+                self.t_s = t
+            self.updates += 1
+            self.degraded = False
             return self.estimate
         x_before, P_before = self._kf.x, self._kf.P
         if not self.fast:
