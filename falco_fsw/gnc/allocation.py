@@ -21,6 +21,18 @@ Problem solved, eq. (52) with erratum 2 (objective R1 + R2 + R3 + R4):
   demand (LP A: max s); then, at s*, the largest fraction t* of the roll demand
   (LP B: max t); then the minimum total thrust giving (t* τx, s* τy, s* τz) (LP C).
   Never solve-then-clip: the 2015 code clipped, which bends the torque direction.
+Saturated path, warm-started from the geometry. For the four-nozzle layout of eq. (31)
+(B of that exact form, every nozzle with the same bound r) the closed form below names
+s* = min(1, r/|a|, r/|b|) and t* = min(1, (2r − s*|a| − s*|b|)/|c|) and, with them, the
+active constraint of LPs A and B: the pitch or the yaw pair at its bounds (LP A), the
+roll pair (LP B). Their duals are written down from it — y_A = (0, 1/τy_B, 0) or
+(0, 0, 1/τz_B), y_B = (1/τx, sgn τy_B/(|c|h), sgn τz_B/(|c|h)) — and the simplex module's
+certificate (simplex.dual_bound: weak duality with the real B and bounds) proves s*
+and t* optimal when the bound it gives equals them; LP C (min total thrust at the
+certified torque) is then solved by the simplex, warm (the basis repeats from cycle
+to cycle). Any other layout, unequal bounds, or a certificate that does not close:
+LPs A-B-C as below, exactly as before.
+
 After an attainable cycle the first try is the min-total LP on the last optimal
 basis (no pivot when it is still optimal), then a cold min-total LP; if that is
 infeasible, or the last cycle was saturated, LPs A-B-C (each warm-started; they also
@@ -48,7 +60,7 @@ from typing import TYPE_CHECKING, Final, Iterable, Optional
 import numpy as np
 
 from falco_fsw.gnc.rcs_geometry import torque_matrix
-from falco_fsw.gnc.simplex import WarmStart, solve_lp_lists, warm_only
+from falco_fsw.gnc.simplex import WarmStart, dual_bound, solve_lp_lists, warm_only
 
 if TYPE_CHECKING:
     from typing import Sequence, TypeAlias
@@ -64,6 +76,7 @@ if TYPE_CHECKING:
 __all__ = ["AllocStatus", "ThrustAllocator", "closed_form_allocate", "falco4_B", "roll_rotation"]
 
 _ONE_TOL = 1e-12      # s*, t* this close to 1 count as the full demand
+_CERT_TOL = 1e-12     # a geometric s* or t* is accepted when its dual bound is within this
 class _FromConfig(enum.Enum):
     FROM_CONFIG = "from_config"
 
@@ -130,6 +143,12 @@ class ThrustAllocator:
         self.B = B
         self.n = B.shape[1]
         self._rows: Matrix = B.tolist()
+        self._cols: list[tuple[float, float, float]] = [(c[0], c[1], c[2]) for c in B.T.tolist()]
+        # (f, h) when B is exactly eq. (31)'s (the geometric warm start applies), else None
+        f, h = float(B[0, 1]), float(B[2, 3]) if self.n == 4 else 0.0
+        self._fh = ((f, h) if self.n == 4 and f > 0.0 and h > 0.0
+                    and self._rows == falco4_B(f, h).tolist() else None)
+        self.geometric_hits = 0          # saturated cycles settled by the geometric warm start
         self._ones = [1.0] * self.n
         self._warm_min = WarmStart()
         self._warm_a = WarmStart()
@@ -253,6 +272,11 @@ class ThrustAllocator:
             self.last_scale = (1.0, 1.0)
             return np.array(x)
 
+        if self._fh is not None:
+            xg = self._geometric(tx, by, bz)
+            if xg is not None:
+                return xg
+
         # LP A: max s, s·(0, by, bz) + t·(tx, 0, 0) = B R, 0 <= s, t <= 1.
         n = self.n
         A_rows = [rows[0] + [0.0, -tx], rows[1] + [-by, 0.0], rows[2] + [-bz, 0.0]]
@@ -276,6 +300,53 @@ class ThrustAllocator:
         self.last_status = AllocStatus.SATURATED if saturated else AllocStatus.OK
         self.last_scale = (s_star, t_star)
         return np.array(rc.x)
+
+    def _geometric(self, tx: float, by: float, bz: float) -> FloatArray | None:
+        """s*, t* from eq. (31)'s geometry, certified by their duals, then LP C on the
+        simplex (see the module docstring); None when any step does not close."""
+        ub = self._ub
+        r = ub[0]
+        if not (ub[1] == r and ub[2] == r and ub[3] == r) or r == math.inf:
+            return None
+        f, h = self._fh  # type: ignore[misc]     # (only called with _fh set)
+        rows, cols = self._rows, self._cols
+        a, b, c = abs(by) / h, abs(bz) / h, abs(tx) / f
+        s = 1.0
+        y_a: tuple[float, float, float] | None = None
+        if a > r or b > r:                      # pitch/yaw beyond the pair's reach: scale
+            if a >= b:
+                s, y_a = r / a, (0.0, 1.0 / by, 0.0)
+            else:
+                s, y_a = r / b, (0.0, 0.0, 1.0 / bz)
+        room = 2.0 * r - s * a - s * b
+        room = room if room > 0.0 else 0.0
+        t = 1.0
+        if c > room:                            # the roll pair is what is left
+            t = room / c
+            y_b = (1.0 / tx, math.copysign(1.0, by) / (c * h) if by else 0.0,
+                   math.copysign(1.0, bz) / (c * h) if bz else 0.0)
+            # LP B: t·(yᵀe) = yᵀB R − s*·yᵀd with yᵀe = 1 (e = (τx, 0, 0), d = (0, τy_B, τz_B))
+            if dual_bound(cols, ub, y_b) - s * (y_b[1] * by + y_b[2] * bz) > t + _CERT_TOL:
+                return None
+        if y_a is not None:
+            # LP A: s·(yᵀd) = yᵀB R with yᵀd = 1 and yᵀe = 0
+            if dual_bound(cols, ub, y_a) > s + _CERT_TOL:
+                return None
+        if s >= 1.0 - _ONE_TOL:
+            s = 1.0
+        if t >= 1.0 - _ONE_TOL:
+            t = 1.0
+        target = [t * tx, s * by, s * bz]
+        x = warm_only(self._ones, rows, target, ub, self._warm_min)
+        if x is None:
+            rc = solve_lp_lists(self._ones, rows, target, ub, self._warm_min, try_warm=False)
+            if rc.status != "optimal" or rc.x is None:
+                return None                    # (s*, t* not feasible after all: the exact path)
+            x = rc.x
+        self.geometric_hits += 1
+        self.last_status = AllocStatus.SATURATED if (s < 1.0 or t < 1.0) else AllocStatus.OK
+        self.last_scale = (s, t)
+        return np.array(x)
 
     def _fail(self) -> FloatArray:
         self.last_status = AllocStatus.SOLVER_FAILED

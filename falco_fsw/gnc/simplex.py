@@ -48,7 +48,7 @@ if TYPE_CHECKING:
     # one remembered basis: (basis, upper_set, c, A, B⁻¹ or None), see WarmStart.__init__
     _Basis: TypeAlias = tuple[tuple[int, ...], tuple[int, ...], list[float], Matrix, Matrix | None]
 
-__all__ = ["LPResult", "WarmStart", "solve_lp", "solve_lp_lists", "warm_only",
+__all__ = ["LPResult", "WarmStart", "dual_bound", "solve_lp", "solve_lp_lists", "warm_only",
            "PIVOT_TOL", "COST_TOL", "FEAS_TOL", "RATIO_TOL"]
 
 PIVOT_TOL = 1e-9
@@ -259,6 +259,24 @@ def _try_basis3(c: list[float], A: Matrix, b: list[float], ub: list[float], basi
         elif dj < -COST_TOL:
             return None
     return x
+
+
+def dual_bound(columns: Sequence[tuple[float, float, float]], ub: Sequence[float],
+               y: Sequence[float]) -> float:
+    """max over 0 <= x <= ub of yᵀA x = Σ_j max(0, (Aᵀy)_j)·ub_j, for a 3-row A given by
+    its columns.
+
+    Weak duality: for any y this bounds yᵀb over every feasible point of A x = b, so a
+    feasible point that reaches it is optimal for the objective yᵀA x — the optimality
+    certificate a warm start from a known active set checks (its dual y given, no basis
+    inverse). inf when a positive coefficient meets an unbounded variable."""
+    y0, y1, y2 = y
+    total = 0.0
+    for (a0, a1, a2), u in zip(columns, ub):
+        d = y0 * a0 + y1 * a1 + y2 * a2
+        if d > 0.0:
+            total += d * u
+    return total
 
 
 def warm_only(c: list[float], A: Matrix, b: list[float], ub: list[float],

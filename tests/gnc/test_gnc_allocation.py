@@ -382,3 +382,109 @@ def test_status_members_by_name():
     assert al.last_status is AllocStatus.SATURATED and al.last_status.name == "SATURATED"
     al.allocate([0.0, math.nan, 0.0], 0.0)
     assert al.last_status is AllocStatus.INVALID_INPUT
+
+
+# ---------------------------------------------------------------- the geometric warm start
+def highs_saturated(B, tau, roll, ub):
+    """The allocator's three LPs (A: max s, B: max t at s*, C: min ΣR) solved by HiGHS."""
+    tb = roll_rotation(roll).T @ np.asarray(tau, float)
+    p, r = np.array([0.0, tb[1], tb[2]]), np.array([tb[0], 0.0, 0.0])
+    n = B.shape[1]
+    bnds = [(0, ub)] * n
+    A = linprog(np.r_[np.zeros(n), -1, 0], A_eq=np.c_[B, -p, -r], b_eq=np.zeros(3),
+                bounds=bnds + [(0, 1), (0, 1)], method="highs")
+    s = min(1.0, -A.fun)
+    Bl = linprog(np.r_[np.zeros(n), -1], A_eq=np.c_[B, -r], b_eq=s * p, bounds=bnds + [(0, 1)],
+                 method="highs")
+    t = min(1.0, -Bl.fun)
+    C = linprog(np.ones(n), A_eq=B, b_eq=np.array([t * tb[0], s * tb[1], s * tb[2]]), bounds=bnds,
+                method="highs")
+    return C.x, s, t
+
+
+def _exact_path(al):
+    """The same allocator with the geometric warm start switched off (LPs A-B-C only)."""
+    ex = ThrustAllocator.from_matrix(al.B, RMAX)
+    ex._fh = None
+    return ex
+
+
+def test_geometric_path_matches_the_exact_lps_and_the_closed_form_on_10000():
+    rng = np.random.default_rng(2027)
+    al = ThrustAllocator.from_config(CFG)
+    ex = _exact_path(al)
+    assert al._fh is not None                   # the config's layout is eq. (31)'s
+    taus, rolls = random_demands(rng, 10_000, [4e-3, 0.25, 0.25])
+    saturated = 0
+    for tau, phi in zip(taus, rolls):
+        R = al.allocate(tau, phi)
+        Rx = ex.allocate(tau, phi)
+        assert np.abs(R - Rx).max() <= 1e-9
+        assert al.last_scale == pytest.approx(ex.last_scale, abs=1e-12)
+        assert np.abs(R - closed_form_allocate(tau, phi, F, H, RMAX)).max() <= 1e-9
+        saturated += bool(al.last_status & AllocStatus.SATURATED)
+    assert saturated > 5000 and al.geometric_hits >= saturated
+
+
+def test_geometric_path_matches_highs():
+    rng = np.random.default_rng(2028)
+    al = ThrustAllocator.from_config(CFG)
+    taus, rolls = random_demands(rng, 400, [4e-3, 0.25, 0.25])
+    for tau, phi in zip(taus, rolls):
+        R = al.allocate(tau, phi)
+        Rh, s, t = highs_saturated(al.B, tau, phi, RMAX)
+        assert np.abs(R - Rh).max() <= 1e-9
+        assert al.last_scale == pytest.approx((s, t), abs=1e-9)
+    assert al.geometric_hits > 200
+
+
+def test_recorded_flight_demands_match_highs(monkeypatch):
+    """Every demand a simulated paper-flight handed its allocator, again through HiGHS."""
+    from falco_fsw.app import scenarios
+    seen = []
+    orig = ThrustAllocator.allocate
+
+    def rec(self, tau, roll):
+        out = orig(self, tau, roll)
+        seen.append((np.array(tau, float), float(roll), self.bounds, out.copy(), self.last_scale))
+        return out
+
+    monkeypatch.setattr(ThrustAllocator, "allocate", rec)
+    scenarios.fly(CFG, "paper-flight", seed=1)
+    monkeypatch.undo()
+    assert len(seen) > 50
+    B = ThrustAllocator.from_config(CFG).B
+    for tau, roll, ub, R, scale in seen:
+        assert len(set(ub)) == 1
+        Rh, s, t = highs_saturated(B, tau, roll, ub[0])
+        assert np.abs(R - Rh).max() <= 1e-9, (tau, roll, R, Rh)
+        assert scale == pytest.approx((s, t), abs=1e-9)
+
+
+def test_certificate_miss_falls_back_to_the_exact_lps():
+    """Unequal bounds: the geometric s*, t* do not hold, the exact LPs decide (against HiGHS
+    with per-nozzle bounds: test_lowered_bounds_same_optimum_as_highs_and_a_fresh_allocator)."""
+    al = ThrustAllocator.from_config(CFG)
+    al.set_bounds([RMAX, 0.5 * RMAX, RMAX, RMAX])
+    rng = np.random.default_rng(9)
+    taus, rolls = random_demands(rng, 100, [4e-3, 0.25, 0.25])
+    for tau, phi in zip(taus, rolls):
+        R = al.allocate(tau, phi)
+        assert np.all(R <= np.array(al.bounds) + 1e-12)
+    assert al.geometric_hits == 0
+
+
+def test_dual_bound_is_an_upper_bound_for_any_y():
+    """simplex.dual_bound ≥ yᵀB R for every R in the box (weak duality), and reached."""
+    from falco_fsw.gnc.simplex import dual_bound
+    rng = np.random.default_rng(3)
+    B = ThrustAllocator.from_config(CFG).B
+    cols = [tuple(c) for c in B.T.tolist()]
+    for _ in range(200):
+        y = rng.normal(size=3)
+        ub = rng.uniform(0, 1, 4)
+        g = y @ B
+        best = float(np.sum(np.where(g > 0, g * ub, 0.0)))
+        assert dual_bound(cols, ub.tolist(), y.tolist()) == pytest.approx(best, rel=1e-12, abs=1e-15)
+        for _ in range(5):
+            assert y @ B @ rng.uniform(0, ub) <= best + 1e-12
