@@ -28,7 +28,7 @@ if ROOT not in sys.path:
 
 from benchmarks.stats import na  # noqa: E402
 
-GROUPS = ["cycle", "alloc", "loop", "sil", "startup", "firmware"]
+GROUPS = ["cycle", "alloc", "loop", "sil", "startup", "firmware", "insns"]
 TITLES = {"cycle": "1. control cycle, stage by stage (SIL path)",
           "alloc": "2. allocation, 10,000 random demands",
           "loop": "3. real-time loop (wall clock)",

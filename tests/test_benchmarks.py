@@ -95,3 +95,31 @@ def test_lean_flight_filter_does_not_import_scipy():
                  "kf = c.ekf.kf\n"
                  "assert type(kf).__name__ == 'ExtendedKalmanFilter'\n"
                  "assert max(abs(a - b) for a, b in zip(kf.x[:3], (0.1, 0.2, 0.3))) < 1e-12, kf.x\n")
+
+
+def test_instruction_count_harness_splits_periods():
+    """The insns group's harness on a handful of periods under valgrind: every marker
+    gets its dump, periods come out with positive flight and chip counts."""
+    import os
+    import shutil
+    # a minute: Python's imports under valgrind. .ci/run sets FALCO_VALGRIND_TESTS=1.
+    if not os.environ.get("FALCO_VALGRIND_TESTS"):
+        pytest.skip("set FALCO_VALGRIND_TESTS=1 to run the valgrind harness (about a minute)")
+    if not shutil.which("valgrind"):
+        pytest.skip("valgrind not installed (.ci/run installs it)")
+    from benchmarks import bench_insns
+    r = bench_insns.count_periods(bench_insns.ROOT, 3, cache=False)
+    assert len(r["flight"]) >= 2
+    assert all(v > 10_000 for v in r["flight"]) and all(v >= 0 for v in r["chip"])
+    assert 0 < r["marker_ir"] < 20_000
+
+
+def test_period_splitting_names_segments():
+    from benchmarks.bench_insns import split_periods
+    codes = [40, 40, 40, 2, 3, 4, 5, 1, 2, 3, 4, 5, 1]
+    segs = [(9, 0), (10, 1), (10, 1), (999, 9), (100, 5), (50, 2), (200, 7), (30, 1),
+            (999, 9), (110, 5), (60, 2), (210, 7), (40, 1)]
+    r = split_periods(codes, [4, 3], segs)
+    assert r["flight"] == [100 + 200 + 30 - 3 * 10, 110 + 210 + 40 - 3 * 10]
+    assert r["chip"] == [50, 60] and r["mode"] == [4, 3]
+    assert r["flight_l1"] == [5 + 7 + 1 - 3, 5 + 7 + 1 - 3]

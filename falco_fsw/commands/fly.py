@@ -19,6 +19,28 @@ def _say(text: str) -> None:
     print(f"falco fly: {text}", flush=True)
 
 
+def startup_s() -> float | None:
+    """Wall seconds since this process was started (the kernel's start time of the
+    process, /proc/self/stat field 22, against /proc/uptime); None off Linux. Logged
+    at READY: the figure TimeoutStartSec and the start-up budget are set from
+    (docs/service.md)."""
+    try:
+        with open("/proc/self/stat") as fh:
+            fields = fh.read().rpartition(")")[2].split()
+        with open("/proc/uptime") as fh:
+            up = float(fh.read().split()[0])
+        return up - int(fields[19]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _say_startup() -> None:
+    s = startup_s()
+    if s is not None:
+        # /proc/uptime has 10 ms steps, the start time one clock tick (10 ms)
+        _say(f"start-up {s:.2f} s (process start to READY, ±0.02 s)")
+
+
 def main(args) -> int:
     cfg = config.load(getattr(args, "config", None))
     if getattr(args, "sim", False):
@@ -61,6 +83,7 @@ def _fly_sim(cfg, args) -> int:
     refs.append(mission)
     stop = _install_stop(mission)
     try:
+        _say_startup()
         mission.run(until_s=sil.horizon_s())
     finally:
         stop.restore()
@@ -92,6 +115,7 @@ def _fly_hardware(cfg, args) -> int:
     mission = build_mission(cfg, parts, notifier=notifier, log_dir=getattr(args, "log_dir", None), say=_say)
     stop = _install_stop(mission)
     try:
+        _say_startup()
         mission.run()
     finally:
         stop.restore()
