@@ -400,9 +400,15 @@ def load(path: Optional[str | Path] = None) -> Config:
     return load_text(text, source=str(p))
 
 
+# libyaml's parser when PyYAML was built with it: the same safe loader (same resolver,
+# same marks in errors) in C — the pure-Python one is ~10 % of the flight service's
+# start-up (0.12 s here; seconds on a Pi 1).
+_SafeLoader: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def load_text(text: str, source: str = "<string>") -> Config:
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_SafeLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown place"
