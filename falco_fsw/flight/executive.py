@@ -73,13 +73,17 @@ class Executive(Generic[R]):
         except Exception:
             pass
 
-    def run(self, *, until_s: Optional[float] = None, max_cycles: Optional[int] = None) -> int:
-        """Run cycles until until_s (clock time, exclusive), max_cycles, or stop()."""
+    def run(self, *, until_s: Optional[float] = None, max_cycles: Optional[int] = None,
+            keep_stop: bool = False) -> int:
+        """Run cycles until until_s (clock time, exclusive), max_cycles, or stop().
+        ``keep_stop``: a stop() asked before the run began still holds (a signal that
+        came between its handler's installation and the loop's start)."""
         clock = self.clock
         t0 = clock.now()
         k = 0
         run = 0
-        self._stop = False
+        if not keep_stop:
+            self._stop = False
         while not self._stop:
             deadline = t0 + k * self.period
             if until_s is not None and deadline >= until_s - 1e-12:

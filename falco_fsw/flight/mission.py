@@ -166,7 +166,7 @@ class FlightMission:
             self.gc.enter()
         self.notifier.ready(f"SAFE: {self.machine.state.reason}")
         try:
-            self.executive.run(until_s=until_s)
+            self.executive.run(until_s=until_s, keep_stop=True)     # a stop() before it still holds
         finally:
             if self.gc is not None:
                 self.gc.exit()

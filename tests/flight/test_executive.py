@@ -119,3 +119,16 @@ def test_a_failing_mode_hook_shuts_the_valves_and_still_flies_the_cycle():
     ex.run(until_s=0.2)
     assert ex.hook_faults == 5 and ex.cycles == 10 and len(cyc.seen) == 10
     assert shut_at == pytest.approx([0.1, 0.12, 0.14, 0.16, 0.18])
+
+
+def test_a_stop_asked_before_the_run_holds_when_told_to_keep_it():
+    """A signal between the stop handler's installation and the loop's start: the mission
+    runs with keep_stop, so the request is not wiped by the run's own start."""
+    class Cycle:
+        def step(self, t):
+            return t
+
+    ex = Executive(SimClock(), 0.02, Cycle())
+    ex.stop()
+    assert ex.run(max_cycles=5, keep_stop=True) == 0
+    assert ex.run(max_cycles=5) == 5                  # a plain run starts afresh
