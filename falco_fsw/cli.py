@@ -21,6 +21,19 @@ def _config_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="PATH", help="vehicle configuration (default: FALCO-4)")
 
 
+def _mc_args(p: argparse.ArgumentParser) -> None:
+    """The options falco mc and falco size share."""
+    p.add_argument("--dispersion", metavar="FILE", help="dispersion file (default: FALCO-4's launch day, "
+                   "falco_fsw/vehicles/falco4-dispersion.yaml)")
+    p.add_argument("--seed", type=int, default=1, help="master seed: flight i is a function of (seed, i) alone "
+                   "(default 1)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes, one thread each "
+                   "(default: one per CPU)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="fly on the workers of this dask scheduler "
+                   "instead of a local cluster")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="falco", description="falco-fsw: flight software for model "
                                      "rockets held vertical by cold-gas thrusters (FALCO-4).")
@@ -45,6 +58,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-rcs", action="store_true", help="fly only the uncontrolled case")
     p.add_argument("--out", metavar="DIR", default="sim-out")
     p.set_defaults(handler="sim:main")
+
+    p = sub.add_parser("mc", help="Monte Carlo of SIL flights over a dispersion, on dask.distributed "
+                       "(needs the [mc] extra)")
+    _config_arg(p)
+    _mc_args(p)
+    p.add_argument("--flights", type=int, default=1000, help="flight indices to fly (default 1000); each is flown "
+                   "with and without RCS unless --rcs-only")
+    p.add_argument("--out", metavar="DIR", default="mc-out", help="run directory: written as flights finish; "
+                   "an existing one is resumed (default mc-out)")
+    p.add_argument("--rcs-only", action="store_true", help="fly each index with RCS only (no paired "
+                   "uncontrolled flight)")
+    p.add_argument("--no-landing", action="store_true", help="do not fly on to the touchdown point")
+    p.add_argument("--end-s", type=float, default=None, metavar="SECONDS", help="fly the mission to this time "
+                   "from ignition (default: the parachute + 2 s)")
+    p.add_argument("--no-plots", action="store_true", help="write no PNG plots")
+    p.set_defaults(handler="mc:main")
+
+    p = sub.add_parser("size", help="smallest valve thrust (gains re-designed with it) that meets a deviation "
+                       "target over the dispersion (needs the [mc] extra)")
+    _config_arg(p)
+    _mc_args(p)
+    p.add_argument("--target-deg", type=float, required=True, help="deviation from vertical at apogee to meet, deg")
+    p.add_argument("--quantile", type=float, default=0.95, help="at this quantile of the flights (default 0.95)")
+    p.add_argument("--flights-per-step", type=int, default=200, help="Monte Carlo flights per bisection step "
+                   "(the same indices at every step; default 200)")
+    p.add_argument("--min-scale", type=float, default=1.0, help="smallest valve thrust scale searched (default 1)")
+    p.add_argument("--max-scale", type=float, default=32.0, help="largest valve thrust scale searched (default 32)")
+    p.add_argument("--steps", type=int, default=5, help="bisection steps between the two ends (default 5)")
+    p.add_argument("--out", metavar="DIR", default="size-out", help="one resumable Monte Carlo run per step, "
+                   "the report and the plot (default size-out)")
+    p.add_argument("--cartridge-g", type=float, default=None, metavar="GRAMS", help="give the vehicle a CO₂ "
+                   "cartridge of this many grams (the gas's mass added to the liftoff mass; default: its own)")
+    p.add_argument("--write", metavar="FILE", help="write the vehicle file with the chosen thrust and gains")
+    p.add_argument("--no-plots", action="store_true", help="write no PNG plot")
+    p.set_defaults(handler="size:main")
 
     p = sub.add_parser("replay", help="feed recorded IMU data through the estimator, controllers and allocator")
     _config_arg(p)

@@ -23,7 +23,7 @@ from typing import Any, Optional
 
 import yaml
 
-__all__ = ["ConfigError", "Config", "load", "load_text", "default_path"]
+__all__ = ["ConfigError", "Config", "load", "load_text", "from_dict", "default_path"]
 
 
 # Keys that once existed, and where their job went: a file that still has one gets this
@@ -404,6 +404,12 @@ def load_text(text: str, source: str = "<string>") -> Config:
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown place"
         raise ConfigError("<document>", where, f"valid YAML ({getattr(exc, 'problem', exc)})",
                           source) from None
+    return from_dict(data, source)
+
+
+def from_dict(data: Any, source: str = "<data>") -> Config:
+    """A configuration from plain data (as ``as_dict`` gives it), validated as a file is:
+    how a changed vehicle (a Monte Carlo draw, a sized RCS) is checked against the schema."""
     cfg = _build(Config, data, "", source)
     _check_cross_fields(cfg, source)
     return cfg

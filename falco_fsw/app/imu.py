@@ -61,18 +61,21 @@ class SimImuRig:
 
 def build_sim_imu(cfg, source: Callable[[], ImuTruth], clock: Any, sleep: Callable[[float], None], *,
                   chip_id: Optional[int] = None, absent: bool = False, begin: bool = True,
-                  time_fn: Optional[Callable[[], float]] = None) -> SimImuRig:
+                  time_fn: Optional[Callable[[], float]] = None, chip_mounting=None) -> SimImuRig:
     """``clock`` (now()) times the chip; ``sleep`` is how the driver waits during its
-    start-up (in the SIL: the SimClock, so the world moves on meanwhile)."""
+    start-up (in the SIL: the SimClock, so the world moves on meanwhile).
+    ``chip_mounting``: how the simulated chip really sits in the body when that is not
+    what the driver is told (imu.mounting): a Monte Carlo's mounting error."""
     imu_cfg = cfg.imu
+    mounting = imu_cfg.mounting if chip_mounting is None else chip_mounting
     bus = FakeSMBus(imu_cfg.bus)
     chip: ChipModel
     if imu_cfg.model == "bno055":
         address = imu_cfg.bno055.address
-        chip = BNO055Chip(source, clock, imu_cfg.mounting, **({} if chip_id is None else {"chip_id": chip_id}))
+        chip = BNO055Chip(source, clock, mounting, **({} if chip_id is None else {"chip_id": chip_id}))
     elif imu_cfg.model == "mpu6050":
         address = imu_cfg.mpu6050.address
-        chip = MPU6050Chip(source, clock, imu_cfg.mounting, **({} if chip_id is None else {"who_am_i": chip_id}))
+        chip = MPU6050Chip(source, clock, mounting, **({} if chip_id is None else {"who_am_i": chip_id}))
     else:
         raise ValueError(f"imu.model {imu_cfg.model!r} has no simulated I2C chip")
     if not absent:

@@ -260,21 +260,26 @@ def build_sil(cfg, *, seed: int = 1, log_dir: Optional[str] = None, log_name: Op
               notifier: Optional[Notifier] = None, pace: str = "none", valve_port: Optional[str] = None,
               gc_guard: bool = False, observers: Iterable[Callable[[CycleRecord], None]] = (),
               stop_when_landed: bool = True, meta: Optional[dict[str, Any]] = None,
-              record: bool = True) -> SilFlight:
+              record: bool = True, world_cfg=None) -> SilFlight:
     """A FlightMission flying the simulated world; fly it with ``.run()``.
     ``valves``: "emulator" or "in-process" (ignored with ``valve_port``). ``rcs`` False
     inhibits the valves for the whole run (the comparison flight of `falco sim`).
     ``pace``: "none" (as fast as the host allows), "arm" / "liftoff" (real time from the
     arm request / from liftoff on), "start" (real time throughout). ``record`` False: no
-    flight log (the mission flies as ever)."""
+    flight log (the mission flies as ever). ``world_cfg``: the vehicle and day as they
+    really are (a Monte Carlo's dispersed draw: wind, motor, mass, aerodynamics, valve
+    thrust, supply, IMU noise and how the chip really sits) when they differ from what
+    the flight software is configured with (``cfg``); the world, the IMU noise and the
+    simulated chip follow it, the mission and its drivers follow ``cfg``."""
     if pace not in ("none", "arm", "liftoff", "start"):
         raise ValueError(f"pace {pace!r}: expected none, arm, liftoff or start")
     if valves not in VALVE_PATHS:
         raise ValueError(f"valves {valves!r}: expected one of {', '.join(VALVE_PATHS)}")
     faults = faults or SilFaults()
+    truth = cfg if world_cfg is None else world_cfg
     clock = SimClock()
     world_seed, imu_seed = seeds(seed)          # one stream for the world, one for the IMU noise
-    world = World(cfg, world_seed)
+    world = World(truth, world_seed)
     hold = IgnitionHold(world)
     pacer = PacedClock(clock)
     if pace == "start":
@@ -309,14 +314,15 @@ def build_sil(cfg, *, seed: int = 1, log_dir: Optional[str] = None, log_name: Op
         clock.add(model)
         link = model
         path = "the MSP430's rules in process (sim/msp430_model.py)"
-    noise = ImuNoiseModel.from_config(cfg, imu_seed)
+    noise = ImuNoiseModel.from_config(truth, imu_seed)
     rig: Optional[SimImuRig] = None
     imu: ImuPort
     if cfg.imu.model == "ideal":
         imu = SimImuPort(world.vehicle, noise)
         imu_name = "ideal: the noisy truth in process"
     else:
-        rig = build_sim_imu(cfg, lambda: noise.corrupt(world.imu_truth()), clock.now, clock.advance)
+        rig = build_sim_imu(cfg, lambda: noise.corrupt(world.imu_truth()), clock.now, clock.advance,
+                            chip_mounting=truth.imu.mounting)
         imu = rig.port
         imu_name = rig.driver.describe()
     info = {"sim": True, "seed": seed, "link": path, "imu": imu_name, "rcs": rcs}

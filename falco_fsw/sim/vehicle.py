@@ -119,6 +119,7 @@ class GustModel:
     _BLOCK = 4096
 
     def __init__(self, std_mps: float, tau_s: float, dt_s: float, seed: int):
+        self.std, self.tau = float(std_mps), float(tau_s)
         self.a = math.exp(-dt_s / tau_s)
         self.b = std_mps * math.sqrt(1.0 - self.a * self.a)
         self.rng = np.random.default_rng(seed)
@@ -126,6 +127,13 @@ class GustModel:
         self.gy, self.gz = (float(v) for v in self.rng.standard_normal(2) * std_mps)
         self._buf: list[float] = []
         self._i = 0
+
+    def set_step(self, dt_s: float) -> None:
+        """Re-discretise the same process for another step (the descent under the
+        parachute, sim/world.World.descend): the discretisation above is exact for any
+        Δt, so the gust statistics do not change, only how often they are sampled."""
+        self.a = math.exp(-dt_s / self.tau)
+        self.b = self.std * math.sqrt(1.0 - self.a * self.a)
 
     def step(self) -> tuple[float, float]:
         if self._i >= len(self._buf):

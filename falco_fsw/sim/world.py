@@ -87,6 +87,7 @@ class World:
         self.chute_after_liftoff_s = cfg.rcs.window.off_after_liftoff_s
         self.duty_faults = 0
         self.stats = FlightStats()
+        self.descended = False
 
     # ----------------------------------------------------------------- valves
     def apply_duties(self, duty_counts) -> None:
@@ -140,9 +141,32 @@ class World:
             self.stats.observe(v, vx, vy, vz, self.dt)
 
     def advance_to(self, t_s: float) -> None:
+        if self.descended:
+            raise RuntimeError("the world has flown on to its landing (descend): it no longer keeps a clock's time")
         n = int(round(t_s / self.dt))
         while self.vehicle.steps < n:
             self.step()
+
+    def descend(self, dt_s: float = 0.02, max_s: float = 600.0) -> Optional[float]:
+        """After the flight loop has ended: fly on alone to touchdown, at a coarser step.
+
+        The same model and state (parachute, wind, gusts, valves as they are — shut,
+        once the mission is over), only the RK4 step is ``dt_s``: under the canopy the
+        fastest dynamics are the drag's velocity time constant (v_descent/g ≈ 0.5 s)
+        and the weathercock (√(C1/J) ≈ 1.5 rad/s at 5.5 m/s), both slow against a
+        20 ms step, and the gusts are re-discretised exactly for it. Ends the world's
+        lock step with a clock (advance_to refuses afterwards). Returns the landing
+        time, or None when ``max_s`` more seconds did not reach the ground."""
+        v = self.vehicle
+        self.descended = True
+        self.dt = float(dt_s)
+        v.dt = self.dt
+        if v.gusts is not None:
+            v.gusts.set_step(self.dt)
+        t_end = v.t + max_s
+        while v.landed_t is None and v.t < t_end:
+            self.step()
+        return v.landed_t
 
     @property
     def t(self) -> float:
