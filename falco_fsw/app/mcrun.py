@@ -4,8 +4,8 @@ One task per flight index (app/mc.fly_task: the draw, then the RCS and no-RCS
 flights of that index). By default a LocalCluster on this machine — ``workers``
 processes of one thread each (the flight is pure Python: threads would share one
 interpreter lock) — or the scheduler at ``scheduler`` (tcp://HOST:PORT) and whatever
-workers have joined it. The job (vehicle, dispersion, seed) is scattered once to the
-workers; results come back as they finish (as_completed) and each is committed to
+workers have joined it. The job (vehicle, dispersion, seed) travels with each task;
+results come back as they finish (as_completed) and each is committed to
 the run directory at once (app/mcstore.py), so a killed client loses only the
 flights still in the air, and a killed worker only delays its task: the scheduler
 hands it to another worker, which flies it to the same bits.
@@ -168,9 +168,10 @@ def _fly(client: Any, job: McJob, store: McStore, todo: list[int], prog: Progres
          on_result: Optional[Callable[[IndexResult], None]], n_workers: int, where: str, flights: int,
          t0: float) -> None:
     from distributed import as_completed
-    job_f = client.scatter(job, broadcast=True, hash=False)
+    # The job goes with every task by value (a few kB), not scattered once: scattered data
+    # lives on the workers, and a killed worker would take the only copy of it with it.
     run_key = job_identity(job)["vehicle_sha256"][:8] + job.dispersion.digest()[:8] + f"-{job.master_seed}"
-    futures = client.map(fly_task, todo, job=job_f, key=[f"falco-mc-{run_key}-{i}" for i in todo], pure=False)
+    futures = client.map(fly_task, todo, job=job, key=[f"falco-mc-{run_key}-{i}" for i in todo], pure=False)
     store.log_timing([{"kind": "session", "event": "start", "flights": flights, "todo": len(todo),
                        "workers": n_workers, "scheduler": where, "unix_time": time.time()}])
     try:

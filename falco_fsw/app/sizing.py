@@ -32,6 +32,7 @@ thrust is s times the flow (eq. 4), so larger valves may empty it before apogee.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Optional
@@ -52,7 +53,7 @@ MIN_PHASE_MARGIN_DEG = 45.0
 MIN_GAIN_MARGIN_DB = 6.0
 DESIGN_C1, DESIGN_C2 = 0.5, 0.1        # eq. (40)'s operating point (figure 10)
 RCS_ON_C1, RCS_ON_C2 = 16.0, 0.75      # at RCS on, 4 s (figure 9 caption): margins reported there too
-_TD_GRID = np.geomspace(0.05, 200.0, 41)
+_TD_GRID = np.geomspace(0.1, 100.0, 25)       # T_d candidates, N·m·s/rad (8 per decade)
 
 
 @dataclass(frozen=True)
@@ -113,8 +114,10 @@ def _margins(cfg: Config, K: float, Td: float, c1: float, c2: float) -> dict[str
             "closed_loop_pole_radius": closed_loop_pole_radius(plant, K, Td, cfg.dt_s)}
 
 
+@functools.lru_cache(maxsize=64)
 def design_gains(cfg: Config, scale: float) -> GainDesign:
-    """The gains at valve thrust scale ``scale`` for the vehicle ``cfg`` (at scale 1)."""
+    """The gains at valve thrust scale ``scale`` for the vehicle ``cfg`` (at scale 1).
+    Cached: a margin-capped design takes a few seconds of frequency responses."""
     K0, Td0 = cfg.control.pitch_yaw.kp_nm_per_rad, cfg.control.pitch_yaw.kd_nms_per_rad
     Ts = cfg.dt_s
     plant = _plant(cfg, DESIGN_C1, DESIGN_C2)
@@ -130,7 +133,7 @@ def design_gains(cfg: Config, scale: float) -> GainDesign:
                 raise ValueError(f"the vehicle's own gains (K = {K0:g}, T_d = {Td0:g}) do not meet "
                                  f"{MIN_PHASE_MARGIN_DEG:g}° / {MIN_GAIN_MARGIN_DB:g} dB on the sampled loop")
             best = (math.exp(lo), Td0)
-            for _ in range(14):
+            for _ in range(10):
                 mid = 0.5 * (lo + hi)
                 td, m = _best_td(plant, math.exp(mid), Ts)
                 if td is not None and m is not None and _ok(m):
