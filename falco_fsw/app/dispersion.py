@@ -43,6 +43,7 @@ import yaml
 
 from falco_fsw import config
 from falco_fsw.config import Config, ConfigError
+from falco_fsw.messages import FloatArray
 
 __all__ = ["DispersionError", "Dispersion", "Distribution", "PARAMETERS", "load_dispersion", "default_dispersion_path",
            "flight_seed", "apply_draw", "mounting_error"]
@@ -146,7 +147,7 @@ def _imu_noise(d: Data, s: float) -> None:
     n["accel_noise_std_mps2"] *= s
 
 
-def mounting_error(ex_deg: float, ey_deg: float, ez_deg: float) -> np.ndarray:
+def mounting_error(ex_deg: float, ey_deg: float, ez_deg: float) -> FloatArray:
     """The rotation of a chip sitting (ex, ey, ez) degrees off its mounting, about body
     x, y, z in turn: R = Rz Ry Rx (body axes)."""
     x, y, z = (math.radians(v) for v in (ex_deg, ey_deg, ez_deg))
@@ -154,7 +155,8 @@ def mounting_error(ex_deg: float, ey_deg: float, ez_deg: float) -> np.ndarray:
     rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
     ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
     rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return rz @ ry @ rx
+    out: FloatArray = rz @ ry @ rx
+    return out
 
 
 @dataclass(frozen=True)
@@ -326,7 +328,7 @@ class Dispersion:
     def names(self) -> list[str]:
         return [k for k, _ in self.parameters]
 
-    def as_data(self) -> dict:
+    def as_data(self) -> dict[str, Any]:
         return {"name": self.name, "dispersion": {k: d.as_data() for k, d in self.parameters}}
 
     def digest(self) -> str:

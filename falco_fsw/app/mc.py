@@ -159,7 +159,7 @@ class _Watch:
             sil.mission.stop("end of the Monte Carlo flight")
 
 
-def _get(d: dict, key: str, field_: str) -> Optional[float]:
+def _get(d: dict[str, dict[str, float]], key: str, field_: str) -> Optional[float]:
     s = d.get(key)
     return None if s is None else s[field_]
 

@@ -29,6 +29,8 @@ from typing import Any, Iterable, Optional, Sequence
 
 import numpy as np
 
+from falco_fsw.messages import FloatArray
+
 __all__ = ["quantile_ci", "spearman", "ellipse95", "trace_bands", "build_report", "summary_lines", "QUANTILES",
            "columns_by_run"]
 
@@ -36,7 +38,7 @@ QUANTILES = (0.50, 0.95, 0.99)
 CHI2_2DOF_95 = -2.0 * math.log(0.05)
 
 
-def _binom_cdf(n: int, q: float) -> np.ndarray:
+def _binom_cdf(n: int, q: float) -> FloatArray:
     """P(B ≤ k), k = 0..n, for B ~ Binomial(n, q), by the pmf's recurrence in log space."""
     if q <= 0.0:
         return np.ones(n + 1)
@@ -49,10 +51,11 @@ def _binom_cdf(n: int, q: float) -> np.ndarray:
     logpmf = np.concatenate([[n * math.log1p(-q)], n * math.log1p(-q) + np.cumsum(step)])
     pmf = np.exp(logpmf - logpmf.max())
     pmf /= pmf.sum()
-    return np.minimum(np.cumsum(pmf), 1.0)
+    cdf: FloatArray = np.minimum(np.cumsum(pmf), 1.0)
+    return cdf
 
 
-def quantile_ci(values: Iterable[float], q: float, conf: float = 0.95) -> dict[str, Any]:
+def quantile_ci(values: Iterable[Optional[float]], q: float, conf: float = 0.95) -> dict[str, Any]:
     x = np.sort(np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float))
     n = int(x.size)
     if n == 0:
@@ -74,7 +77,7 @@ def quantile_ci(values: Iterable[float], q: float, conf: float = 0.95) -> dict[s
             "coverage": p_hi - p_lo, "low_rank": low_rank, "high_rank": high_rank}
 
 
-def _ranks(x: np.ndarray) -> np.ndarray:
+def _ranks(x: FloatArray) -> FloatArray:
     order = np.argsort(x, kind="mergesort")
     ranks = np.empty(x.size, dtype=float)
     ranks[order] = np.arange(1, x.size + 1, dtype=float)
@@ -114,18 +117,18 @@ def ellipse95(y: Sequence[float], z: Sequence[float]) -> Optional[dict[str, Any]
             "major_azimuth_deg": math.degrees(math.atan2(major[1], major[0])) % 180.0}
 
 
-def trace_bands(t: np.ndarray, dev: np.ndarray, qs: Sequence[float] = (0.05, 0.5, 0.95)) -> dict[str, list]:
+def trace_bands(t: FloatArray, dev: FloatArray, qs: Sequence[float] = (0.05, 0.5, 0.95)) -> dict[str, list[float]]:
     """Per trace instant, the quantiles of the deviation over the flights: (flights × k)."""
-    out: dict[str, list] = {"t_s": t.tolist()}
+    out: dict[str, list[float]] = {"t_s": t.tolist()}
     for q in qs:
         out[f"p{round(q * 100):02d}"] = np.quantile(dev, q, axis=0, method="inverted_cdf").tolist()
     return out
 
 
-def columns_by_run(table) -> dict[str, dict[str, list]]:
+def columns_by_run(table: Any) -> dict[str, dict[str, list[Any]]]:
     """The Arrow table as {run: {column: values}} in index order."""
     data = table.to_pydict()
-    runs: dict[str, dict[str, list]] = {}
+    runs: dict[str, dict[str, list[Any]]] = {}
     for i, run in enumerate(data["run"]):
         cols = runs.setdefault(run, {k: [] for k in data})
         for k, v in data.items():
@@ -133,7 +136,7 @@ def columns_by_run(table) -> dict[str, dict[str, list]]:
     return runs
 
 
-def _quantiles(values: list, qs: Sequence[float] = QUANTILES) -> dict[str, Any]:
+def _quantiles(values: Sequence[Optional[float]], qs: Sequence[float] = QUANTILES) -> dict[str, Any]:
     return {f"p{round(q * 100)}": quantile_ci(values, q) for q in qs}
 
 
@@ -141,7 +144,7 @@ def _category(cause: Optional[str]) -> str:
     return "none" if cause is None else re.sub(r"-?\d+(\.\d+)?", "#", cause)
 
 
-def build_report(table, traces, *, parameters: Sequence[str], runs: Sequence[str]) -> dict[str, Any]:
+def build_report(table: Any, traces: Any, *, parameters: Sequence[str], runs: Sequence[str]) -> dict[str, Any]:
     by_run = columns_by_run(table)
     rep: dict[str, Any] = {"flights": {r: len(by_run.get(r, {}).get("index", [])) for r in runs},
                            "quantile_method": "order statistic x_(ceil(n q)); 95 % distribution-free "
@@ -185,7 +188,7 @@ def build_report(table, traces, *, parameters: Sequence[str], runs: Sequence[str
     return rep
 
 
-def _bands(traces, runs: Sequence[str]) -> dict[str, Any]:
+def _bands(traces: Any, runs: Sequence[str]) -> dict[str, Any]:
     d = traces.to_pydict()
     out = {}
     for r in runs:

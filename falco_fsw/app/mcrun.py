@@ -111,13 +111,13 @@ class Cluster:
     def __enter__(self) -> "Cluster":
         from distributed import Client, LocalCluster
         if self.scheduler:
-            self.client = Client(self.scheduler, timeout="20s")
+            self.client = Client(self.scheduler, timeout="20s")  # type: ignore[no-untyped-call]
             self.client.wait_for_workers(1, timeout=60)
         else:
             n = self.workers if self.workers is not None else (os.cpu_count() or 1)
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                        silence_logs=logging.ERROR)
-            self.client = Client(self.cluster)
+            self.cluster = LocalCluster(  # type: ignore[no-untyped-call]
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+            self.client = Client(self.cluster)  # type: ignore[no-untyped-call]
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -148,7 +148,7 @@ def run_flights(job: McJob, out_dir: str | Path, flights: int, *, workers: Optio
     n_workers, where = 0, (cluster.where if cluster is not None else scheduler or "LocalCluster")
     if todo:
         own = cluster is None
-        cl = Cluster(workers, scheduler) if own else cluster
+        cl: Cluster = Cluster(workers, scheduler) if cluster is None else cluster
         if own:
             cl.__enter__()
         try:
@@ -175,7 +175,7 @@ def _fly(client: Any, job: McJob, store: McStore, todo: list[int], prog: Progres
     store.log_timing([{"kind": "session", "event": "start", "flights": flights, "todo": len(todo),
                        "workers": n_workers, "scheduler": where, "unix_time": time.time()}])
     try:
-        for fut in as_completed(futures):
+        for fut in as_completed(futures):  # type: ignore[no-untyped-call]
             try:
                 res = fut.result()
             except Exception as exc:

@@ -169,20 +169,21 @@ class McStore:
         if not pieces:
             return schema.empty_table()
         t = pa.concat_tables(pieces).combine_chunks()
-        rows = t.select(["index", "run"]).to_pylist()
-        seen: set[tuple[int, str]] = set()
+        # one copy of each row (flights: (index, run); traces: (index, run, t_s)) — a row
+        # written twice, in the table and in a part, after a kill between the two — and
+        # none beyond the run's flight count
+        keys = ["index", "run"] + (["t_s"] if name == "traces" else [])
+        seen: set[tuple[Any, ...]] = set()
         keep = []
-        for i, r in enumerate(rows):
-            key = (r["index"], r["run"]) if name == "flights" else (r["index"], r["run"], i)
+        for i, r in enumerate(t.select(keys).to_pylist()):
+            key = tuple(r[k] for k in keys)
             if key in seen or r["index"] >= flights:
                 continue
             seen.add(key)
             keep.append(i)
         t = t.take(pa.array(keep, type=pa.int64()))
-        if name == "traces":
-            t = _dedupe_traces(t)
-        keys = [("index", "ascending"), ("run", "descending")] + ([("t_s", "ascending")] if name == "traces" else [])
-        return t.sort_by(keys)
+        order = [("index", "ascending"), ("run", "descending")] + ([("t_s", "ascending")] if name == "traces" else [])
+        return t.sort_by(order)
 
     def assemble(self, flights: Optional[int] = None) -> tuple[pa.Table, pa.Table]:
         """The table and the traces, sorted; written to DIR and the parts removed."""
@@ -210,16 +211,3 @@ class McStore:
                     pass                   # a line cut by a kill
         return out
 
-
-def _dedupe_traces(t: pa.Table) -> pa.Table:
-    """One trace per (index, run): a trace written twice (flights.parquet's and a part's,
-    after a kill between a write and the parts' removal) is kept once."""
-    rows = t.select(["index", "run", "t_s"]).to_pylist()
-    seen: set[tuple[int, str, float]] = set()
-    keep = []
-    for i, r in enumerate(rows):
-        key = (r["index"], r["run"], r["t_s"])
-        if key not in seen:
-            seen.add(key)
-            keep.append(i)
-    return t.take(pa.array(keep, type=pa.int64()))

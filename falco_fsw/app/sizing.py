@@ -41,7 +41,7 @@ import numpy as np
 
 from falco_fsw import config
 from falco_fsw.config import Config
-from falco_fsw.gnc.design import discrete_pd_margins, linearize, roll_gain_eq48, zoh_second_order
+from falco_fsw.gnc.design import Margins, discrete_pd_margins, linearize, roll_gain_eq48, zoh_second_order
 from falco_fsw.gnc.rcs import choked_nozzle
 from falco_fsw.gnc.rcs_geometry import nozzle_geometry
 
@@ -75,21 +75,23 @@ def _plant(cfg: Config, c1: float, c2: float) -> tuple[float, float, float]:
     return lin["pitch_a0"], lin["pitch_a1"], lin["pitch_b"]
 
 
-def _ok(m: dict[str, Any]) -> bool:
+def _ok(m: Margins) -> bool:
     pm, gm = m["phase_margin_deg"], m["gain_margin_db"]
     return pm is not None and pm >= MIN_PHASE_MARGIN_DEG and (gm is None or gm >= MIN_GAIN_MARGIN_DB)
 
 
-def _best_td(plant, K: float, Ts: float) -> tuple[Optional[float], Optional[dict[str, Any]]]:
+def _best_td(plant: tuple[float, float, float], K: float, Ts: float) -> tuple[Optional[float], Optional[Margins]]:
     """The T_d (on a log grid) with the largest phase margin among those meeting the gain margin."""
-    best, best_m = None, None
+    best: Optional[float] = None
+    best_m: Optional[Margins] = None
+    best_pm = -math.inf
     for td in _TD_GRID:
         m = discrete_pd_margins(*plant, K, float(td), Ts)
-        gm = m["gain_margin_db"]
-        if m["phase_margin_deg"] is None or (gm is not None and gm < MIN_GAIN_MARGIN_DB):
+        gm, pm = m["gain_margin_db"], m["phase_margin_deg"]
+        if pm is None or (gm is not None and gm < MIN_GAIN_MARGIN_DB):
             continue
-        if best_m is None or m["phase_margin_deg"] > best_m["phase_margin_deg"]:
-            best, best_m = float(td), m
+        if pm > best_pm:
+            best, best_m, best_pm = float(td), m, pm
     return best, best_m
 
 
@@ -110,8 +112,14 @@ def closed_loop_pole_radius(plant: tuple[float, float, float], K: float, Td: flo
 def _margins(cfg: Config, K: float, Td: float, c1: float, c2: float) -> dict[str, Any]:
     plant = _plant(cfg, c1, c2)
     m = discrete_pd_margins(*plant, K, Td, cfg.dt_s)
-    return {"C1": c1, "C2": c2, **{k: (None if v is None else float(v)) for k, v in m.items()},
+    return {"C1": c1, "C2": c2, "crossover_rad_s": _plain(m["crossover_rad_s"]),
+            "phase_margin_deg": _plain(m["phase_margin_deg"]), "gain_margin_db": _plain(m["gain_margin_db"]),
+            "phase_crossover_rad_s": _plain(m["phase_crossover_rad_s"]),
             "closed_loop_pole_radius": closed_loop_pole_radius(plant, K, Td, cfg.dt_s)}
+
+
+def _plain(v: Optional[float]) -> Optional[float]:
+    return None if v is None else float(v)          # numpy floats as plain ones (JSON)
 
 
 @functools.lru_cache(maxsize=64)

@@ -18,19 +18,39 @@ estimate with the recorded angles and with the 2015 filter (columns 8..10).
 from __future__ import annotations
 
 import math
+import os
+import stat
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from falco_fsw.commands import output_dir
 from falco_fsw.gnc.model import omega_from_qdot
-from falco_fsw.messages import ImuSample
+from falco_fsw.messages import FloatArray, ImuSample, IntArray
 
-EXIT_OK, EXIT_FAILED = 0, 1
+if TYPE_CHECKING:
+    import argparse
+
+    from numpy.typing import ArrayLike, NDArray
+
+    from falco_fsw.config import Config
+    from falco_fsw.sim.flightrun import FlightRun
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 N_COLUMNS = 20
 TWO_PI = 2.0 * math.pi
+# The 2015 record is 1.2 MB for 148 s; this is over an hour of it, read no further
+# (a wrong path such as /dev/zero, or a huge file, is refused, not read whole).
+MAX_FILE_BYTES = 32 << 20
+# |value| each column can hold, by what it records: far beyond any IMU (the Razor's
+# gyro reads 35 rad/s, its accelerometer 16 g), far below what overflows the report
+# (1e300 rad made its RMS infinite, and the JSON report refused it with a traceback).
+_COLUMN_LIMITS = ([(1e15, "time stamp, µs"), (1e6, "interval, s")] + [(1e5, "angle, rad")] * 3
+                  + [(1e3, "angle rate, rad/s")] * 3 + [(1e5, "2015 filter angle, rad")] * 3
+                  + [(1e6, "unused")] * 6 + [(1e4, "acceleration, m/s²")] * 3)
 
 
 class ReplayFormatError(ValueError):
@@ -40,19 +60,45 @@ class ReplayFormatError(ValueError):
 @dataclass
 class FlyARocketLog:
     path: str
-    t_s: np.ndarray            # from the first record
-    q_rec: np.ndarray          # (N, 3) φ θ ψ as recorded (φ unwrapped)
-    qdot_rec: np.ndarray       # (N, 3) φ̇ θ̇ ψ̇
-    q_filt_2015: np.ndarray    # (N, 3) the 2015 filter's φ θ ψ
-    accel_rec: np.ndarray      # (N, 3) as recorded
+    t_s: FloatArray            # from the first record
+    q_rec: FloatArray          # (N, 3) φ θ ψ as recorded (φ unwrapped)
+    qdot_rec: FloatArray       # (N, 3) φ̇ θ̇ ψ̇
+    q_filt_2015: FloatArray    # (N, 3) the 2015 filter's φ θ ψ
+    accel_rec: FloatArray      # (N, 3) as recorded
 
 
-def load_flyarocket(path) -> FlyARocketLog:
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="ascii")
+def _read_bounded(p: Path) -> bytes:
+    try:    # O_NONBLOCK for the open only: a FIFO without a writer must not block it
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
     except OSError as exc:
         raise ReplayFormatError(f"{p}: cannot read ({exc.strerror})") from None
+    too_big = f"{p}: larger than {MAX_FILE_BYTES >> 20} MiB, more than any IMU record to replay"
+    try:
+        os.set_blocking(fd, True)
+        st = os.fstat(fd)
+        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_FILE_BYTES:
+            raise ReplayFormatError(too_big)
+        chunks: list[bytes] = []
+        n = 0
+        while n <= MAX_FILE_BYTES:
+            chunk = os.read(fd, min(1 << 20, MAX_FILE_BYTES + 1 - n))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            n += len(chunk)
+    except OSError as exc:
+        raise ReplayFormatError(f"{p}: cannot read ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+    if n > MAX_FILE_BYTES:
+        raise ReplayFormatError(too_big)
+    return b"".join(chunks)
+
+
+def load_flyarocket(path: str | Path) -> FlyARocketLog:
+    p = Path(path)
+    try:
+        text = _read_bounded(p).decode("ascii")
     except UnicodeDecodeError:
         raise ReplayFormatError(f"{p}: not a text file") from None
     rows = []
@@ -69,6 +115,9 @@ def load_flyarocket(path) -> FlyARocketLog:
             raise ReplayFormatError(f"{p}:{lineno}: a column is not a number: {line.strip()[:80]!r}") from None
         if not all(math.isfinite(v) for v in vals):
             raise ReplayFormatError(f"{p}:{lineno}: NaN or inf in the record")
+        for col, (v, (limit, what)) in enumerate(zip(vals, _COLUMN_LIMITS)):
+            if abs(v) > limit:
+                raise ReplayFormatError(f"{p}:{lineno}: column {col} ({what}) is {v:.6g}, beyond ±{limit:g}")
         rows.append(vals)
     if len(rows) < 2:
         raise ReplayFormatError(f"{p}: {len(rows)} records, need at least 2")
@@ -80,14 +129,14 @@ def load_flyarocket(path) -> FlyARocketLog:
     return FlyARocketLog(str(p), t, a[:, [4, 3, 2]], a[:, [7, 6, 5]], a[:, [10, 9, 8]], a[:, 17:20])
 
 
-def wrap(a):
+def wrap(a: ArrayLike) -> FloatArray:
     return np.remainder(np.asarray(a) + math.pi, TWO_PI) - math.pi
 
 
 class ReplayImuPort:
     """ImuPort over a recorded log: sample k at the k-th read."""
 
-    def __init__(self, log: FlyARocketLog):
+    def __init__(self, log: FlyARocketLog) -> None:
         self.log = log
         self.k = 0
 
@@ -109,12 +158,12 @@ class RecordingValves:
 
     open = True
 
-    def __init__(self, n: int):
-        self.last = np.zeros(n, dtype=np.int32)
+    def __init__(self, n: int) -> None:
+        self.last: NDArray[Any] = np.zeros(n, dtype=np.int32)
         self.commands = 0
         self.shuts = 0
 
-    def command(self, duty_counts) -> None:
+    def command(self, duty_counts: IntArray) -> None:
         self.commands += 1
         self.last = np.asarray(duty_counts)
 
@@ -126,18 +175,18 @@ class RecordingValves:
 @dataclass
 class ReplayResult:
     log: FlyARocketLog
-    t_s: np.ndarray
-    q_est: np.ndarray
-    omega_est: np.ndarray
-    tau: np.ndarray
-    thrust: np.ndarray
-    duty: np.ndarray
-    flags: np.ndarray
-    imu_flags: np.ndarray
+    t_s: FloatArray
+    q_est: FloatArray
+    omega_est: FloatArray
+    tau: FloatArray
+    thrust: FloatArray
+    duty: IntArray
+    flags: NDArray[np.int64]
+    imu_flags: NDArray[np.int64]
     cycle_faults: int
 
 
-def run_replay(cfg, log: FlyARocketLog) -> ReplayResult:
+def run_replay(cfg: Config, log: FlyARocketLog) -> ReplayResult:
     from falco_fsw.app.cycle import build_cycle
     n = len(cfg.rcs.nozzles)
     cycle = build_cycle(cfg, ReplayImuPort(log), RecordingValves(n))
@@ -152,13 +201,13 @@ def run_replay(cfg, log: FlyARocketLog) -> ReplayResult:
     return ReplayResult(log, log.t_s.copy(), q, w, tau, thr, duty, flags, iflags, cycle.faults)
 
 
-def roll_wrap_indices(log: FlyARocketLog) -> np.ndarray:
+def roll_wrap_indices(log: FlyARocketLog) -> NDArray[np.intp]:
     """Records where the wrapped roll jumps across ±π."""
     r = wrap(log.q_rec[:, 0])
     return np.nonzero(np.abs(np.diff(r)) > math.pi)[0] + 1
 
 
-def report(res: ReplayResult) -> dict:
+def report(res: ReplayResult) -> dict[str, Any]:
     lg = res.log
     d = 180.0 / math.pi
     err = res.q_est - lg.q_rec
@@ -200,7 +249,7 @@ def report(res: ReplayResult) -> dict:
     }
 
 
-def as_flight_run(res: ReplayResult, cfg):
+def as_flight_run(res: ReplayResult, cfg: Config) -> FlightRun:
     """The replay as a sim FlightRun, the record standing where `falco sim` has the
     truth, so that sim/plots.py draws the same figures for both."""
     from falco_fsw.gnc.valve_curve import ValveCurve
@@ -229,7 +278,7 @@ def as_flight_run(res: ReplayResult, cfg):
 _NOT_MEANINGFUL = ("supply.png",)
 
 
-def plot(res: ReplayResult, out_dir: Path, cfg) -> list[Path]:
+def plot(res: ReplayResult, out_dir: Path, cfg: Config) -> list[Path]:
     """`falco sim`'s figures (sim/plots.py: deviation, attitude with the estimates,
     thrusts and demand) drawn from the replay, plus estimate_vs_record.png: each
     angle recorded and estimated, and their difference."""
@@ -274,7 +323,7 @@ def plot(res: ReplayResult, out_dir: Path, cfg) -> list[Path]:
     return paths
 
 
-def write_telemetry(path, res: ReplayResult) -> None:
+def write_telemetry(path: str | Path, res: ReplayResult) -> None:
     """Per cycle, the `falco sim` telemetry columns that a recording has (angles and
     rates are the record's, deviation from them), then the loop's estimate and demand."""
     from falco_fsw.sim.flightrun import COLUMNS
@@ -298,17 +347,17 @@ def write_telemetry(path, res: ReplayResult) -> None:
             fh.write(",".join(f"{c[k]:.6g}" for c in cols) + f",{int(res.flags[k])}\n")
 
 
-def main(args) -> int:
+def main(args: argparse.Namespace) -> int:
     from falco_fsw import config
     cfg = config.load(getattr(args, "config", None))
     if args.format != "flyarocket":
         print(f"falco replay: unknown format {args.format!r}", file=sys.stderr)
-        return EXIT_FAILED
+        return EXIT_USAGE
     try:
         log = load_flyarocket(args.path)
-    except ReplayFormatError as exc:
+    except ReplayFormatError as exc:         # a file that is no record to replay: bad input
         print(f"falco replay: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+        return EXIT_USAGE
     res = run_replay(cfg, log)
     rep = report(res)
     out = output_dir(args.out, "falco replay")

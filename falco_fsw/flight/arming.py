@@ -23,7 +23,10 @@ import math
 import os
 import socket
 from dataclasses import dataclass
-from typing import Callable, Optional, Protocol
+from typing import TYPE_CHECKING, Callable, Optional, Protocol
+
+if TYPE_CHECKING:
+    from falco_fsw.config import Config
 
 __all__ = ["ArmPhase", "ArmHealth", "ArmDecision", "Arming", "config_problems", "ArmLink",
            "ControlSocket", "KeySwitch", "ScriptedSwitch", "send_control"]
@@ -87,10 +90,10 @@ class ArmDecision:
         return f"t={self.t_s:.3f} s {verb}: {self.reason}"
 
 
-def config_problems(cfg) -> list[str]:
+def config_problems(cfg: Config) -> list[str]:
     """Pre-flight checks on a configuration that loaded (loading already checked types
     and ranges): the consistency a flight depends on."""
-    out = []
+    out: list[str] = []
     curve = cfg.rcs.valve_curve
     if curve.thrust_n[-1] + 1e-9 < cfg.rcs.max_thrust_n:
         out.append(f"rcs.max_thrust_n ({cfg.rcs.max_thrust_n} N) above the valve curve's maximum "
@@ -197,7 +200,7 @@ class Arming:
             self._decide(t_s, False, "disarmed: the MSP430 reported itself armed without an arming of ours "
                          "(a start-up disarm lost, or another process on its UART)")
 
-    def _decide(self, t_s, accepted, reason) -> ArmDecision:
+    def _decide(self, t_s: float, accepted: bool, reason: str) -> ArmDecision:
         d = ArmDecision(t_s, accepted, self.phase, reason)
         self.reason = reason
         self.decisions.append(d)
@@ -270,13 +273,25 @@ class ControlSocket:
         self.sock.setblocking(False)
         os.chmod(path, 0o660)
 
+    # Datagrams read per cycle at most: the whole queue a flood can fill is read within a
+    # few cycles, and a cycle never spends long here.
+    MAX_DATAGRAMS_PER_POLL = 64
+
     def poll(self, t_s: float) -> Optional[str]:
-        try:
-            data = self.sock.recv(64)
-        except (BlockingIOError, InterruptedError):
-            return None
-        word = data.strip().decode("ascii", "replace").lower()
-        return word if word in ("arm", "disarm") else None
+        """The cycle's request: every datagram queued is read, and a "disarm" among them
+        wins over any "arm" — a flood of datagrams cannot hold a disarm back in the queue."""
+        seen: Optional[str] = None
+        for _ in range(self.MAX_DATAGRAMS_PER_POLL):
+            try:
+                data = self.sock.recv(64)
+            except (BlockingIOError, InterruptedError):
+                break
+            word = data.strip().decode("ascii", "replace").lower()
+            if word == "disarm":
+                seen = "disarm"
+            elif word == "arm" and seen is None:
+                seen = "arm"
+        return seen
 
     def close(self) -> None:
         self.sock.close()
@@ -287,8 +302,10 @@ class ControlSocket:
 
 
 def send_control(path: str, word: str) -> None:
-    """``falco arm`` / ``falco disarm``: one datagram to the running service."""
+    """``falco arm`` / ``falco disarm``: one datagram to the running service. A queue that
+    stays full for a second (a service not reading it) is an OSError, not a hang."""
     s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    s.settimeout(1.0)
     try:
         s.sendto(word.encode("ascii"), path)
     finally:
