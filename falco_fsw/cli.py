@@ -123,7 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "(the same indices at every step; default 200)")
     p.add_argument("--min-scale", type=float, default=1.0, help="smallest valve thrust scale searched (default 1)")
     p.add_argument("--max-scale", type=float, default=32.0, help="largest valve thrust scale searched (default 32)")
-    p.add_argument("--steps", type=int, default=5, help="bisection steps between the two ends (default 5)")
+    p.add_argument("--steps", type=int, default=5, help="bisection steps after the doublings from --min-scale, "
+                   "between the first scale that meets the target and the one before it (default 5)")
     p.add_argument("--out", metavar="DIR", default="size-out", help="one resumable Monte Carlo run per step, "
                    "the report and the plot (default size-out)")
     p.add_argument("--cartridge-g", type=float, default=None, metavar="GRAMS", help="give the vehicle a CO₂ "
