@@ -27,7 +27,7 @@ from typing import Any, Callable, Mapping, Optional
 
 import yaml
 
-__all__ = ["ConfigError", "Config", "load", "load_text", "default_path"]
+__all__ = ["ConfigError", "Config", "load", "load_text", "from_dict", "default_path"]
 
 # Limits of what the loader reads. A vehicle file is about 12 KB, a few hundred YAML
 # nodes, 5 levels deep; these are far above any real file and far below what makes
@@ -545,6 +545,12 @@ def load_text(text: str, source: str = "<string>") -> Config:
     except (ValueError, OverflowError) as exc:   # whatever PyYAML lets through: still one line
         raise ConfigError("<document>", _Shown("a document PyYAML cannot read"), f"valid YAML ({exc})",
                           source) from None
+    return from_dict(data, source)
+
+
+def from_dict(data: Any, source: str = "<data>") -> Config:
+    """A configuration from plain data (as ``as_dict`` gives it), validated as a file is:
+    how a changed vehicle (a Monte Carlo draw, a sized RCS) is checked against the schema."""
     cfg: Config = _build(Config, data, "", source)
     _check_cross_fields(cfg, source)
     return cfg
