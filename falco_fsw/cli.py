@@ -90,7 +90,7 @@ def _mc_args(p: argparse.ArgumentParser) -> None:
                    "(default: one per CPU)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="fly on the workers of this dask scheduler "
                    "instead of a local cluster")
-    p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
+    p.add_argument("--no-progress", action="store_true", help="no progress line on stderr (the summary still goes to standard output)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -2,7 +2,7 @@
 
     falco mc [--config VEHICLE] [--dispersion FILE] [--flights N] [--seed S]
              [--workers N | --scheduler tcp://HOST:PORT] [--out DIR] [--rcs-only]
-             [--no-landing] [--end-s T] [--no-plots] [--quiet]
+             [--no-landing] [--end-s T] [--no-plots] [--no-progress]
 
 Each flight index is the real flight mission in process (app/mc.py) in a world drawn
 from the dispersion file (app/dispersion.py), flown with and without RCS on the same
@@ -105,7 +105,7 @@ def main(args) -> int:
     out = Path(args.out)
     try:
         outcome = run_flights(job, out, args.flights, workers=args.workers, scheduler=args.scheduler,
-                              quiet=args.quiet)
+                              quiet=args.no_progress)
     except StoreMismatch as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return EXIT_USAGE

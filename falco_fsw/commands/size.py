@@ -4,7 +4,7 @@ deviation at apogee to a target at a quantile of the dispersion.
     falco size --target-deg 10 [--quantile 0.95] [--config VEHICLE] [--dispersion FILE]
                [--flights-per-step N] [--min-scale A] [--max-scale B] [--steps K]
                [--cartridge-g G] [--seed S] [--workers N | --scheduler ADDR]
-               [--out DIR] [--write FILE] [--no-plots] [--quiet]
+               [--out DIR] [--write FILE] [--no-plots] [--no-progress]
 
 app/sizing.py has the design rule and the search; each step is a `falco mc` batch of
 RCS flights in DIR/scale-<s>/ (resumable like any run), and DIR/no-rcs/ holds the
@@ -70,7 +70,7 @@ def main(args) -> int:
         def batch(vehicle, runs, where: str, label: str):
             job = McJob(vehicle=vehicle, dispersion=disp, master_seed=args.seed, runs=runs, landing=False,
                         code=code_fp)
-            return run_flights(job, out / where, n, cluster=cluster, label=label, quiet=args.quiet)
+            return run_flights(job, out / where, n, cluster=cluster, label=label, quiet=args.no_progress)
 
         def evaluate(scale: float) -> dict[str, Any]:
             gains = design_gains(base, scale)

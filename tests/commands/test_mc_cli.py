@@ -133,7 +133,7 @@ def test_two_local_workers_fly_the_same_table_to_the_byte(reference, tmp_path):
 
 def test_a_scheduler_and_workers_in_other_processes_fly_the_same_table(reference, dask_cluster, tmp_path):
     out = tmp_path / "cluster"
-    r = falco("mc", *RUN, "--scheduler", dask_cluster, "--out", out, "--no-plots", "--quiet")
+    r = falco("mc", *RUN, "--scheduler", dask_cluster, "--out", out, "--no-plots", "--no-progress")
     assert r.returncode == 0, r.stderr
     assert f"({dask_cluster})" in r.stdout
     assert tables(out) == tables(reference)
@@ -141,7 +141,7 @@ def test_a_scheduler_and_workers_in_other_processes_fly_the_same_table(reference
 
 def test_a_worker_killed_mid_run_loses_nothing(reference, dask_cluster, tmp_path):
     out = tmp_path / "worker-killed"
-    proc = popen_falco("mc", *RUN, "--scheduler", dask_cluster, "--out", out, "--no-plots", "--quiet")
+    proc = popen_falco("mc", *RUN, "--scheduler", dask_cluster, "--out", out, "--no-plots", "--no-progress")
     try:
         wait_for(lambda: len(flight_records(out)) >= 2, 120, "the first flight")
         victim = flight_records(out)[0]["pid"]
@@ -159,7 +159,7 @@ def test_a_worker_killed_mid_run_loses_nothing(reference, dask_cluster, tmp_path
 
 def test_a_client_killed_mid_run_resumes_to_the_same_table(reference, tmp_path):
     out = tmp_path / "client-killed"
-    proc = popen_falco("mc", *RUN, "--workers", 2, "--out", out, "--no-plots", "--quiet")
+    proc = popen_falco("mc", *RUN, "--workers", 2, "--out", out, "--no-plots", "--no-progress")
     try:
         wait_for(lambda: len(list((out / "parts").glob("flights-*.parquet"))) >= 2, 120, "two committed indices")
         os.kill(proc.pid, signal.SIGKILL)
@@ -172,12 +172,12 @@ def test_a_client_killed_mid_run_resumes_to_the_same_table(reference, tmp_path):
     for i in committed:
         t = pq.read_table(out / "parts" / f"flights-{i:06d}.parquet")
         assert t.column("index").to_pylist() == [i, i]
-    r = falco("mc", *RUN, "--workers", 2, "--out", out, "--no-plots", "--quiet")
+    r = falco("mc", *RUN, "--workers", 2, "--out", out, "--no-plots", "--no-progress")
     assert r.returncode == 0, r.stderr
     assert f"({FLIGHTS - len(committed)} indices, {len(committed)} found done)" in r.stdout
     assert tables(out) == tables(reference)
     # and a third time: nothing left to fly, the same table
-    r = falco("mc", *RUN, "--workers", 2, "--out", out, "--no-plots", "--quiet")
+    r = falco("mc", *RUN, "--workers", 2, "--out", out, "--no-plots", "--no-progress")
     assert r.returncode == 0 and "nothing to fly" in r.stdout
     assert tables(out) == tables(reference)
 
@@ -213,7 +213,7 @@ def test_the_flight_process_loads_neither_dask_nor_pyarrow():
 def test_size_says_when_the_target_cannot_be_met_then_finds_one_that_can(tmp_path):
     out = tmp_path / "size"
     common = ["--quantile", 0.5, "--flights-per-step", 3, "--min-scale", 4, "--max-scale", 8, "--steps", 1,
-              "--cartridge-g", 200, "--workers", 2, "--out", out, "--quiet"]
+              "--cartridge-g", 200, "--workers", 2, "--out", out, "--no-progress"]
     # 0.2° at the median is beyond any scale searched: said with the numbers, no vehicle written
     r = falco("size", "--target-deg", 0.2, *common, "--write", tmp_path / "never.yaml")
     assert r.returncode == 1, r.stderr
