@@ -105,17 +105,24 @@ class IndexResult:
 
 
 _FINGERPRINT: Optional[str] = None
+# What a row does not depend on: the commands, and the Monte Carlo's own driving, storing,
+# reporting and sizing (the store has its FORMAT, a sized vehicle its own sha256).
+_NOT_FLOWN = ("cli.py", "commands/", "app/mcrun.py", "app/mcstore.py", "app/mcreport.py", "app/sizing.py")
 
 
 def code_fingerprint() -> str:
-    """sha256 of the package's Python sources: flights are identical for identical code,
-    so a worker running other code must not add rows to a table."""
+    """sha256 of the package's Python sources that fly a flight (everything but
+    _NOT_FLOWN): flights are identical for identical code, so a worker running other
+    code must not add rows to a table, nor a run be resumed by it."""
     global _FINGERPRINT
     if _FINGERPRINT is None:
         root = Path(__file__).resolve().parents[1]
         h = hashlib.sha256()
         for p in sorted(root.rglob("*.py")):
-            h.update(str(p.relative_to(root)).encode())
+            rel = p.relative_to(root).as_posix()
+            if rel.startswith(_NOT_FLOWN):
+                continue
+            h.update(rel.encode())
             h.update(p.read_bytes())
         _FINGERPRINT = h.hexdigest()
     return _FINGERPRINT

@@ -45,7 +45,7 @@ from falco_fsw.gnc.design import Margins, discrete_pd_margins, linearize, roll_g
 from falco_fsw.gnc.rcs import choked_nozzle
 from falco_fsw.gnc.rcs_geometry import nozzle_geometry
 
-__all__ = ["GainDesign", "design_gains", "sized_vehicle", "scaled_rcs", "size_search", "scale_grid", "rcs_costs",
+__all__ = ["GainDesign", "design_gains", "sized_vehicle", "scaled_rcs", "size_search", "scale_grid", "rcs_costs", "CRITERIA",
            "vehicle_yaml", "with_cartridge",
            "MIN_PHASE_MARGIN_DEG", "MIN_GAIN_MARGIN_DB", "DESIGN_C1", "DESIGN_C2", "RCS_ON_C1", "RCS_ON_C2"]
 
@@ -228,24 +228,34 @@ def scale_grid(min_scale: float, max_scale: float) -> list[float]:
     return out + [max_scale]
 
 
+CRITERIA = ("estimate", "upper")
+
+
 def size_search(evaluate: Callable[[float], dict[str, Any]], *, target_deg: float, min_scale: float,
-                max_scale: float, steps: int) -> dict[str, Any]:
+                max_scale: float, steps: int, criterion: str = "estimate") -> dict[str, Any]:
     """The smallest thrust scale whose quantile deviation meets the target.
 
     First a grid of doublings from min_scale to max_scale (the curve need not be
     monotonic: with a fixed cartridge, more thrust empties it sooner and the deviation
     rises again), then ``steps`` bisections on log s between the first grid scale that
     meets the target and the one before it. ``evaluate(s)`` flies a batch at scale s
-    and returns at least {"quantile": quantile_ci(...)}."""
+    and returns at least {"quantile": quantile_ci(...)}. ``criterion``: "estimate" —
+    the batch's quantile meets the target; "upper" — the upper end of its 95 %
+    interval does (met with confidence; a tail beyond the batch never does)."""
+    if criterion not in CRITERIA:
+        raise ValueError(f"criterion {criterion!r}: expected one of {', '.join(CRITERIA)}")
     done: dict[float, dict[str, Any]] = {}
+    key = "estimate" if criterion == "estimate" else "high"
 
     def ev(s: float) -> float:
         if s not in done:
             done[s] = {"thrust_scale": s, **evaluate(s)}
-        est = done[s]["quantile"]["estimate"]
-        return math.inf if est is None else est
+        v = done[s]["quantile"][key]
+        return math.inf if v is None else float(v)
 
-    out: dict[str, Any] = {"target_deg": target_deg, "min_scale": min_scale, "max_scale": max_scale}
+    out: dict[str, Any] = {"target_deg": target_deg, "min_scale": min_scale, "max_scale": max_scale,
+                           "criterion": criterion}
+    what = "quantile deviation" if criterion == "estimate" else "upper 95 % bound of the quantile deviation"
     grid = scale_grid(min_scale, max_scale)
     first = None
     for k, s in enumerate(grid):
@@ -255,11 +265,12 @@ def size_search(evaluate: Callable[[float], dict[str, Any]], *, target_deg: floa
     if first is None:
         best = min(grid, key=ev)
         out.update(reachable=False, answer_scale=None, bracket=None, best_scale=best, best_deg=ev(best),
-                   reason=f"not met anywhere in ×{min_scale:g} .. ×{max_scale:g}: the lowest quantile deviation "
+                   reason=f"not met anywhere in ×{min_scale:g} .. ×{max_scale:g}: the lowest {what} "
                           f"is {ev(best):.2f}° (at ×{best:g}), {ev(max_scale):.2f}° at the largest scale")
     elif first == 0:
         out.update(reachable=True, answer_scale=min_scale, bracket=[None, min_scale],
-                   reason=f"already met at the smallest scale searched (×{min_scale:g}): {ev(min_scale):.2f}°")
+                   reason=f"already met at the smallest scale searched (×{min_scale:g}): {what} "
+                          f"{ev(min_scale):.2f}°")
     else:
         lo, hi = grid[first - 1], grid[first]
         for _ in range(steps):
@@ -269,6 +280,6 @@ def size_search(evaluate: Callable[[float], dict[str, Any]], *, target_deg: floa
             else:
                 lo = mid
         out.update(reachable=True, answer_scale=hi, bracket=[lo, hi],
-                   reason=f"met at ×{hi:.4g} ({ev(hi):.2f}°), missed at ×{lo:.4g} ({ev(lo):.2f}°)")
+                   reason=f"met at ×{hi:.4g} ({what} {ev(hi):.2f}°), missed at ×{lo:.4g} ({ev(lo):.2f}°)")
     out["steps"] = [done[s] for s in sorted(done)]
     return out

@@ -1,7 +1,8 @@
 """`falco size`: the smallest valve thrust (gains re-designed with it) that holds the
 deviation at apogee to a target at a quantile of the dispersion.
 
-    falco size --target-deg 10 [--quantile 0.95] [--config VEHICLE] [--dispersion FILE]
+    falco size --target-deg 10 [--quantile 0.95] [--criterion estimate|upper]
+               [--config VEHICLE] [--dispersion FILE]
                [--flights-per-step N] [--min-scale A] [--max-scale B] [--steps K]
                [--cartridge-g G] [--seed S] [--workers N | --scheduler ADDR]
                [--out DIR] [--write FILE] [--no-plots] [--quiet]
@@ -101,7 +102,7 @@ def main(args) -> int:
             no_rcs = quantile_ci(column(t_nr, "deviation_at_apogee_deg"), q)
             print(f"  no RCS:  p{round(q * 100)} {no_rcs['estimate']:.2f}° [{_f(no_rcs['low'])}, {_f(no_rcs['high'])}]")
             search = size_search(evaluate, target_deg=args.target_deg, min_scale=args.min_scale,
-                                 max_scale=args.max_scale, steps=args.steps)
+                                 max_scale=args.max_scale, steps=args.steps, criterion=args.criterion)
         except StoreMismatch as exc:
             print(f"{prog}: {exc}", file=sys.stderr)
             return EXIT_USAGE
@@ -110,6 +111,7 @@ def main(args) -> int:
             return EXIT_FAILED
 
     rep: dict[str, Any] = {"vehicle": base.vehicle.name, "vehicle_file": args.config, "dispersion": disp.as_data(),
+                           "criterion": args.criterion,
                            "dispersion_file": disp.source, "master_seed": args.seed, "flights_per_step": n,
                            "quantile": q, "cartridge_g": base.rcs.cartridge.co2_mass_g,
                            "design_rule": {"min_phase_margin_deg": MIN_PHASE_MARGIN_DEG,
@@ -130,7 +132,7 @@ def main(args) -> int:
         if args.write:
             header = (f"{base.vehicle.name} sized by `falco size --target-deg {args.target_deg:g} --quantile {q:g}`\n"
                       f"from {args.config or 'the default FALCO-4 vehicle'} over {disp.name} "
-                      f"({disp.source}), seed {args.seed}, {n} flights per step.\n"
+                      f"({disp.source}), seed {args.seed}, {n} flights per step, criterion {args.criterion}.\n"
                       f"Valve thrust × {s:.6g} (valve curve, R_max and c_d·A together); pitch/yaw K = "
                       f"{gains.kp_nm_per_rad:.6g} N·m/rad, T_d = {gains.kd_nms_per_rad:.6g} N·m·s/rad ({gains.limited_by});\n"
                       f"roll K_r = {gains.roll_kp_nms_per_rad:.6g} N·m·s/rad (eq. 48). Sampled loop at C1 = 0.5: "

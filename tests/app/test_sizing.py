@@ -71,6 +71,20 @@ def test_search_bisects_between_doublings():
     assert len(scales) == 5 + 6
 
 
+def test_with_the_upper_criterion_a_step_meets_the_target_only_with_confidence():
+    # the interval's upper end is 3° above the estimate, and beyond the sample (None) below ×4
+    def ev(s):
+        est = 100.0 / s
+        return {"quantile": {"estimate": est, "high": est + 3.0 if s >= 4.0 else None}}
+    est = size_search(ev, target_deg=10.0, min_scale=1.0, max_scale=32.0, steps=8)
+    up = size_search(ev, target_deg=10.0, min_scale=1.0, max_scale=32.0, steps=8, criterion="upper")
+    assert est["answer_scale"] == pytest.approx(10.0, rel=0.01)
+    assert up["answer_scale"] == pytest.approx(100.0 / 7.0, rel=0.01) and up["criterion"] == "upper"
+    assert "upper 95 % bound" in up["reason"]
+    with pytest.raises(ValueError, match="criterion"):
+        size_search(ev, target_deg=10.0, min_scale=1.0, max_scale=2.0, steps=1, criterion="median")
+
+
 def test_search_finds_the_dip_of_a_u_shaped_curve_and_says_when_nothing_meets():
     # more thrust empties the cartridge sooner: the deviation falls, then rises again
     u = _curve(lambda s: 5.0 + 30.0 * abs(math.log2(s) - 3.0))
