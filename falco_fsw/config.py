@@ -13,10 +13,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import re
 import reprlib
-import stat
 import types
 import typing
 import unicodedata
@@ -496,32 +494,16 @@ def load(path: Optional[str | Path] = None) -> Config:
 
 def _read_bounded(p: Path) -> bytes:
     """At most MAX_FILE_BYTES of the file: a device (/dev/zero) or a huge file is refused
-    after that much, not read whole. O_NONBLOCK only for the open, so that a FIFO
-    without a writer reads as empty instead of blocking the open forever."""
+    after that much, not read whole (falco_fsw/files.py)."""
+    from falco_fsw.files import TooLarge, read_bounded
     limit = f"a file of at most {MAX_FILE_BYTES >> 20} MiB"
     try:
-        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+        return read_bounded(p, MAX_FILE_BYTES, chunk=1 << 16)
+    except TooLarge as big:
+        shown = f"{big.size} bytes" if big.size is not None else f"more than {MAX_FILE_BYTES} bytes"
+        raise ConfigError("<file>", _Shown(shown), limit, str(p)) from None
     except OSError as exc:
         raise ConfigError("<file>", str(p), f"a readable YAML file ({exc.strerror})") from None
-    try:
-        os.set_blocking(fd, True)
-        st = os.fstat(fd)
-        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_FILE_BYTES:
-            raise ConfigError("<file>", _Shown(f"{st.st_size} bytes"), limit, str(p))
-        chunks, n = [], 0
-        while n <= MAX_FILE_BYTES:
-            chunk = os.read(fd, min(1 << 16, MAX_FILE_BYTES + 1 - n))
-            if not chunk:
-                break
-            chunks.append(chunk)
-            n += len(chunk)
-    except OSError as exc:
-        raise ConfigError("<file>", str(p), f"a readable YAML file ({exc.strerror})") from None
-    finally:
-        os.close(fd)
-    if n > MAX_FILE_BYTES:
-        raise ConfigError("<file>", _Shown(f"more than {MAX_FILE_BYTES} bytes"), limit, str(p))
-    return b"".join(chunks)
 
 
 def load_text(text: str, source: str = "<string>") -> Config:

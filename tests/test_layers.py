@@ -1,6 +1,6 @@
 """The package's layers import one way (docs/architecture.md):
 
-    messages, config  <-  gnc  <-  drivers  <-  sim, flight  <-  app  <-  commands, cli
+    messages, config, files  <-  gnc  <-  drivers  <-  sim, flight  <-  app  <-  commands, cli
 
 gnc imports nothing of ours but messages and config; drivers add gnc; sim and flight
 add drivers and never each other; app joins them all; only commands/ and cli.py import
@@ -14,7 +14,7 @@ from pathlib import Path
 
 PKG = Path(__file__).resolve().parents[1] / "falco_fsw"
 
-BASE = {"messages", "config", "__init__"}
+BASE = {"messages", "config", "files", "__init__"}
 # layer -> the layers it may import (besides itself and BASE)
 ALLOWED = {
     "gnc": set(),
@@ -26,6 +26,7 @@ ALLOWED = {
     "cli": {"gnc", "drivers", "sim", "flight", "app", "commands"},
     "messages": set(),
     "config": set(),
+    "files": set(),
     "__init__": set(),
     "vehicles": set(),          # the packaged vehicle files: data, no code
 }

@@ -18,8 +18,6 @@ estimate with the recorded angles and with the 2015 filter (columns 8..10).
 from __future__ import annotations
 
 import math
-import os
-import stat
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,31 +66,14 @@ class FlyARocketLog:
 
 
 def _read_bounded(p: Path) -> bytes:
-    try:    # O_NONBLOCK for the open only: a FIFO without a writer must not block it
-        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
-    except OSError as exc:
-        raise ReplayFormatError(f"{p}: cannot read ({exc.strerror})") from None
-    too_big = f"{p}: larger than {MAX_FILE_BYTES >> 20} MiB, more than any IMU record to replay"
+    from falco_fsw.files import TooLarge, read_bounded
     try:
-        os.set_blocking(fd, True)
-        st = os.fstat(fd)
-        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_FILE_BYTES:
-            raise ReplayFormatError(too_big)
-        chunks: list[bytes] = []
-        n = 0
-        while n <= MAX_FILE_BYTES:
-            chunk = os.read(fd, min(1 << 20, MAX_FILE_BYTES + 1 - n))
-            if not chunk:
-                break
-            chunks.append(chunk)
-            n += len(chunk)
+        return read_bounded(p, MAX_FILE_BYTES)
+    except TooLarge:
+        raise ReplayFormatError(f"{p}: larger than {MAX_FILE_BYTES >> 20} MiB, more than any IMU record "
+                                "to replay") from None
     except OSError as exc:
         raise ReplayFormatError(f"{p}: cannot read ({exc.strerror})") from None
-    finally:
-        os.close(fd)
-    if n > MAX_FILE_BYTES:
-        raise ReplayFormatError(too_big)
-    return b"".join(chunks)
 
 
 def load_flyarocket(path: str | Path) -> FlyARocketLog:

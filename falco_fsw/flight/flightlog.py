@@ -44,7 +44,6 @@ import json
 import math
 import os
 import re
-import stat
 import struct
 import threading
 import time
@@ -54,6 +53,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Optional, Sequence, TypeAlias
 
 import numpy as np
+
+from falco_fsw.files import TooLarge, read_bounded
 
 from falco_fsw.messages import FloatArray, ImuSample
 
@@ -692,33 +693,12 @@ def _read_bounded(p: Path) -> bytes:
     """The file's bytes, refused beyond MAX_LOG_BYTES; the magic is checked on the first
     bytes, so a device or a wrong file (/dev/zero, a video) is not read whole."""
     try:
-        # O_NONBLOCK for the open only: a FIFO without a writer must not block it
-        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+        return read_bounded(p, MAX_LOG_BYTES, head=MAGIC)
+    except TooLarge as big:
+        size = "" if big.size is None else f"{big.size / 2**20:.0f} MiB, "
+        raise LogError(f"{p}: {size}larger than any flight log ({MAX_LOG_BYTES >> 20} MiB at most)") from None
     except OSError as exc:
         raise LogError(f"cannot read flight log {p}: {exc.strerror}") from None
-    try:
-        os.set_blocking(fd, True)
-        st = os.fstat(fd)
-        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_LOG_BYTES:
-            raise LogError(f"{p}: {st.st_size / 2**20:.0f} MiB, larger than any flight log "
-                           f"({MAX_LOG_BYTES >> 20} MiB at most)")
-        chunks = [os.read(fd, len(MAGIC))]
-        if chunks[0] != MAGIC:
-            return chunks[0]
-        n = len(chunks[0])
-        while n <= MAX_LOG_BYTES:
-            chunk = os.read(fd, min(1 << 20, MAX_LOG_BYTES + 1 - n))
-            if not chunk:
-                break
-            chunks.append(chunk)
-            n += len(chunk)
-    except OSError as exc:
-        raise LogError(f"cannot read flight log {p}: {exc.strerror}") from None
-    finally:
-        os.close(fd)
-    if n > MAX_LOG_BYTES:
-        raise LogError(f"{p}: larger than any flight log ({MAX_LOG_BYTES >> 20} MiB at most)")
-    return b"".join(chunks)
 
 
 def _loads(blob: bytes) -> Any:
