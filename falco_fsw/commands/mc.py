@@ -63,6 +63,17 @@ def load_inputs(args, prog: str):
     return (cfg, disp), None
 
 
+def run_failure(prog: str, out: Path, exc: Exception) -> int:
+    """The exit of a Monte Carlo run that stopped: a run directory of another job is a
+    usage error; a failed run keeps its finished flights for the resume."""
+    from falco_fsw.app.mcstore import StoreMismatch
+    if isinstance(exc, StoreMismatch):
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    print(f"{prog}: {exc}; the finished flights are kept in {out}: run again to resume", file=sys.stderr)
+    return EXIT_FAILED
+
+
 def timing_block(outcome, store) -> dict[str, Any]:
     from falco_fsw.app.mcrun import session_timing
     t = session_timing(store)
@@ -106,12 +117,8 @@ def main(args) -> int:
     try:
         outcome = run_flights(job, out, args.flights, workers=args.workers, scheduler=args.scheduler,
                               quiet=args.no_progress)
-    except StoreMismatch as exc:
-        print(f"{prog}: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except McRunError as exc:
-        print(f"{prog}: {exc}; the finished flights are kept in {out}: run again to resume", file=sys.stderr)
-        return EXIT_FAILED
+    except (StoreMismatch, McRunError) as exc:
+        return run_failure(prog, out, exc)
     store = outcome.store
     table, traces = store.read()
     rep: dict[str, Any] = {

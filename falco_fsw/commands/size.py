@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from falco_fsw.commands.mc import EXIT_FAILED, EXIT_OK, EXIT_USAGE, common_checks, load_inputs
+from falco_fsw.commands.mc import EXIT_FAILED, EXIT_OK, EXIT_USAGE, common_checks, load_inputs, run_failure
 
 
 def main(args) -> int:
@@ -103,12 +103,8 @@ def main(args) -> int:
             print(f"  no RCS:  p{round(q * 100)} {no_rcs['estimate']:.2f}° [{_f(no_rcs['low'])}, {_f(no_rcs['high'])}]")
             search = size_search(evaluate, target_deg=args.target_deg, min_scale=args.min_scale,
                                  max_scale=args.max_scale, steps=args.steps, criterion=args.criterion)
-        except StoreMismatch as exc:
-            print(f"{prog}: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        except McRunError as exc:
-            print(f"{prog}: {exc}; the finished flights are kept in {out}: run again to resume", file=sys.stderr)
-            return EXIT_FAILED
+        except (StoreMismatch, McRunError) as exc:
+            return run_failure(prog, out, exc)
 
     rep: dict[str, Any] = {"vehicle": base.vehicle.name, "vehicle_file": args.config, "dispersion": disp.as_data(),
                            "criterion": args.criterion,
